@@ -47,6 +47,20 @@ pub struct ResponseBoundary {
     pub medium: Medium,
     pub geometry: Geometry,
     pub modes: Option<ModalSet>,
+    /// The modes a field snapshot is built from (only when the scene
+    /// records the field).
+    pub field_modes: Option<Box<ModalSet>>,
+}
+
+impl BoundaryModel {
+    /// The modes a field snapshot is evaluated from, if the scene records one.
+    pub fn field_modes(&self) -> Option<&ModalSet> {
+        match self {
+            BoundaryModel::Modal(set) => Some(set),
+            BoundaryModel::Response(b) => b.field_modes.as_deref(),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -252,28 +266,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                 }
             }
             let set = if b.uses_modes() {
-                let modal: Box<dyn Modal> = match medium {
-                    Medium::Membrane {
-                        tension,
-                        density,
-                        foundation,
-                    } => Box::new(Membrane::new(
-                        [size[0], size[1]],
-                        density,
-                        tension,
-                        foundation,
-                    )),
-                    Medium::Plate {
-                        bending,
-                        density,
-                        foundation,
-                    } => Box::new(Plate::new([size[0], size[1]], density, bending, foundation)),
-                    Medium::String {
-                        tension,
-                        density,
-                        foundation,
-                    } => Box::new(StringBoundary::new(size[0], density, tension, foundation)),
-                };
+                let modal = modal_of(&medium, &size);
                 check_frequencies(modal.as_ref(), &size, stiffness_key)?;
                 let sel = match (&b.modes, b.omega_max) {
                     (Some(m), _) => ModeSelection::Counts(m.iter().map(|&x| x as usize).collect()),
@@ -327,10 +320,31 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                         contacts: contacts.clone(),
                         patch_radius: if l == Load::Disk { patch } else { 0.0 },
                     };
+                    // a field needs modes: the run's own when its kernel is
+                    // summed from them, else those the grid resolves (the
+                    // field is then exact in every mode it shows)
+                    let field_modes = match (&scene.output.field, &modes) {
+                        (false, _) => None,
+                        (true, Some(set)) => Some(Box::new(set.clone())),
+                        (true, None) => {
+                            let grid = scene.output.field_grid(size.len());
+                            let counts = grid.iter().map(|&g| g.saturating_sub(1).max(1)).collect();
+                            let set = boundary::build_modal_set(
+                                modal_of(&medium, &size).as_ref(),
+                                &ModeSelection::Counts(counts),
+                                &contacts,
+                                l,
+                                patch,
+                                true,
+                            );
+                            Some(Box::new(set))
+                        }
+                    };
                     BoundaryModel::Response(ResponseBoundary {
                         medium,
                         geometry,
                         modes,
+                        field_modes,
                     })
                 }
             }
@@ -387,6 +401,31 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         load,
         warnings,
     })
+}
+
+fn modal_of(medium: &Medium, size: &[f64]) -> Box<dyn Modal> {
+    match *medium {
+        Medium::Membrane {
+            tension,
+            density,
+            foundation,
+        } => Box::new(Membrane::new(
+            [size[0], size[1]],
+            density,
+            tension,
+            foundation,
+        )),
+        Medium::Plate {
+            bending,
+            density,
+            foundation,
+        } => Box::new(Plate::new([size[0], size[1]], density, bending, foundation)),
+        Medium::String {
+            tension,
+            density,
+            foundation,
+        } => Box::new(StringBoundary::new(size[0], density, tension, foundation)),
+    }
 }
 
 /// Largest kept wavenumber times the disk radius of each preset, when the

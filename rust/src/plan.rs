@@ -37,9 +37,13 @@ pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
 /// Bytes of the field evaluator (two sine tables, the mode grid and the
 /// result) - independent of the number of snapshots.
 pub fn field_eval_bytes(model: &Model) -> f64 {
-    let (Some((grid, _)), BoundaryModel::Modal(set)) = (&model.output.field, &model.boundary)
-    else {
+    let (Some((grid, _)), Some(set)) = (&model.output.field, model.boundary.field_modes()) else {
         return 0.0;
+    };
+    // a response run's field modes keep a complex sum each
+    let sums = match model.boundary {
+        BoundaryModel::Response(_) => 2.0 * F64 * set.len() as f64,
+        _ => 0.0,
     };
     let mx = set.max_index[0].max(1) as f64;
     let my = if grid.len() == 2 {
@@ -49,7 +53,7 @@ pub fn field_eval_bytes(model: &Model) -> f64 {
     };
     let gx = grid[0] as f64;
     let gy = grid.get(1).map_or(1.0, |&g| g as f64);
-    (gx * mx + my * gy + mx * my + gx * my + gx * gy) * F64
+    (gx * mx + my * gy + mx * my + gx * my + gx * gy) * F64 + sums
 }
 
 /// Rows kept per table over the whole run, and bytes per row.

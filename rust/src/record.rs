@@ -3,7 +3,7 @@
 //! end of an in-memory run, or chunk by chunk when the run streams.
 
 use crate::boundary::field::FieldEval;
-use crate::model::{BoundaryModel, Model};
+use crate::model::Model;
 use crate::solver::Solver;
 use crate::state::State;
 
@@ -208,8 +208,8 @@ impl Recorder {
                 (n * model.granules()).min(RESERVE_ROWS),
             )
         });
-        let field = match (&o.field, &model.boundary) {
-            (Some((grid, every)), BoundaryModel::Modal(set)) => {
+        let field = match (&o.field, model.boundary.field_modes()) {
+            (Some((grid, every)), Some(set)) => {
                 let eval = FieldEval::new(set, grid);
                 let pts = eval.xs.len() * eval.ys.len();
                 let snaps = (solver.steps / every) as usize + 2;
@@ -361,7 +361,7 @@ impl Recorder {
 
     /// A field snapshot; `modal` fills the physical q at the state's time.
     pub fn record_field(&mut self, model: &Model, s: &State, modal: impl FnOnce(&mut [f64])) {
-        let (Some((tab, eval, q)), BoundaryModel::Modal(set)) = (&mut self.field, &model.boundary)
+        let (Some((tab, eval, q)), Some(set)) = (&mut self.field, model.boundary.field_modes())
         else {
             return;
         };

@@ -988,10 +988,10 @@ fn validate_output(o: &OutputSpec, b: &BoundarySpec) -> Result<(), SceneError> {
             "a free end has no interface: leave output.interface out",
         ));
     }
-    if o.field && b.flexible().is_some_and(|f| f.kernel().is_some()) {
+    if o.field && b.flexible().is_some_and(|f| f.is_unbounded()) {
         return Err(SceneError::new(
             "output.field",
-            "field snapshots of a response boundary are not built yet: record the field with boundary.representation = \"modes\"",
+            "an unbounded boundary has no modes to build field snapshots from: give boundary.size instead of unbounded = true, or set output.field = false",
         ));
     }
     if o.field && b.flexible().is_none() {

@@ -109,7 +109,7 @@ impl Stepper {
             Stepper::Fixed(sc)
         })
     }
-    fn modal_displacement(&self, s: &State, q: &mut [f64]) {
+    fn modal_displacement(&mut self, s: &State, q: &mut [f64]) {
         match self {
             Stepper::Fixed(sc) => sc.modal_displacement(s, q),
             Stepper::Adaptive(a) => a.modal_displacement(s, q),
@@ -135,7 +135,7 @@ pub fn run(
     observer: &mut dyn Observer,
 ) -> Result<Output, RunError> {
     let mut s = State::new(model);
-    let stepper = Stepper::new(model, solver, &mut s)?;
+    let mut stepper = Stepper::new(model, solver, &mut s)?;
     let e0 = s.total_energy();
     let power = (0..model.chains.len())
         .map(|c| s.boundary_force(model, c) * s.wdot_c[c])

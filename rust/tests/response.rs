@@ -106,3 +106,50 @@ fn the_exact_kernel_is_the_limit_of_the_modal_counts() {
     }
     assert!(last < 1e-2);
 }
+
+#[test]
+fn field_snapshots_from_the_force_history_repeat_the_modal_field() {
+    // the field modes' amplitudes are the Duhamel sums of the force history
+    // with the modal coefficients, so against the modes kernel they are the
+    // modal run's own amplitudes (to rounding)
+    let with_field = |t: &str| {
+        edit(
+            t,
+            &[
+                ("output", "field", "true"),
+                ("output", "field_grid", "[9, 9]"),
+                ("output", "field_every", "700"),
+            ],
+        )
+    };
+    let base = with_field(&short());
+    let modal = run(&base);
+    let resp = run(&with_response(&base, "modes"));
+    let (wa, wb) = (col(&modal, "field", "w"), col(&resp, "field", "w"));
+    assert_eq!(wa.len(), wb.len());
+    assert!(wa.len() >= 81 * 5, "{} field rows", wa.len());
+    let peak = wa.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let worst = wa
+        .iter()
+        .zip(wb)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    eprintln!("field: worst {worst:e} peak {peak:e}");
+    assert!(
+        peak > 0.0 && worst <= 1e-12 * peak,
+        "field differs by {worst:e} (peak {peak:e})"
+    );
+    // the exact kernel: the same grid, from the modes that grid resolves
+    let exact = run(&with_response(&base, "exact"));
+    let we = col(&exact, "field", "w");
+    assert_eq!(we.len(), wa.len());
+    assert!(we.iter().all(|w| w.is_finite()));
+    assert!(we[..81].iter().all(|&w| w == 0.0), "at rest at t = 0");
+    // an unbounded membrane has no modes to show
+    let unbounded = with_response(&base, "exact")
+        .replace("size = [200.0, 200.0]\n", "unbounded = true\n")
+        .replace("at = [100.0, 100.0]\n", "");
+    let err = granrs::Scene::from_toml_str(&unbounded)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("output.field"), "{err}");
+}

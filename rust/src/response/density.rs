@@ -55,6 +55,38 @@ impl Density {
         }
     }
 
+    /// Pieces of the support on which rho is smooth, each at least its own
+    /// length from every point where rho is not analytic (the last ones
+    /// below 1e-13 of the support, whose weight is below rounding), so a
+    /// Gauss rule on each converges geometrically. A tabulated density
+    /// gives its own panels, on which it is a polynomial.
+    pub fn smooth_panels(&self) -> Vec<(f64, f64)> {
+        match self {
+            Density::DiskPair { table, .. } => table.intervals(),
+            _ => {
+                let b = self.breaks();
+                let (lo, hi) = self.support();
+                let smallest = 1e-13 * (hi - lo);
+                let mut out = Vec::new();
+                for w in b.windows(2) {
+                    let ((x, sx), (y, sy)) = (w[0], w[1]);
+                    let mid = 0.5 * (x + y);
+                    match (sx, sy) {
+                        (false, false) => out.push((x, y)),
+                        (true, false) => grade(x, y, smallest, &mut out),
+                        (false, true) => grade_right(x, y, smallest, &mut out),
+                        (true, true) => {
+                            grade(x, mid, smallest, &mut out);
+                            grade_right(mid, y, smallest, &mut out);
+                        }
+                    }
+                }
+                out.sort_by(|p, q| p.0.total_cmp(&q.0));
+                out
+            }
+        }
+    }
+
     /// rho(r); `hi_minus_r` is hi - r, passed separately so the vanishing
     /// edge of a disk density is formed without cancellation.
     pub fn value(&self, r: f64, hi_minus_r: f64) -> f64 {
@@ -211,6 +243,15 @@ impl Table {
             b1 = b0;
         }
         u * b1 - b2 + c[0]
+    }
+
+    /// The panels, ascending.
+    pub fn intervals(&self) -> Vec<(f64, f64)> {
+        self.starts
+            .iter()
+            .copied()
+            .zip(self.ends.iter().copied())
+            .collect()
     }
 
     pub fn panels(&self) -> usize {

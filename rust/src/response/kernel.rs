@@ -44,6 +44,7 @@ use super::quadrature::{
     assemble, interval_moments, singular_set, sum_moments, Clustered, Ends, Gauss, Response,
     TimeRule,
 };
+use super::series::DistanceSeries;
 use super::special::{one_minus_cos_over_x2, one_minus_sinc_over_x2, poly_exp_moment, sinc};
 use crate::boundary::ModalSet;
 
@@ -304,12 +305,19 @@ struct MembraneResponse {
     w0: f64,
     src: Arc<Source>,
     rules: Arc<Rules>,
+    /// the same integral as a series once the front has passed the whole
+    /// source (none for the finer rules that estimate the error, so the
+    /// estimate checks the series too)
+    series: Option<DistanceSeries>,
 }
 
 impl Response for MembraneResponse {
     fn value(&self, t: f64) -> f64 {
         if t <= 0.0 {
             return 0.0;
+        }
+        if let Some(v) = self.series.as_ref().and_then(|s| s.value(t)) {
+            return self.src.sign * v / (2.0 * PI * self.tension);
         }
         let ct = self.c * t;
         let src = &self.src;
@@ -387,6 +395,11 @@ impl Response for MembraneResponse {
     fn start(&self) -> f64 {
         self.src.density.support().0 / self.c
     }
+
+    fn bandwidth(&self) -> f64 {
+        // cos(w0 tau) with tau ~ t far from the cut
+        self.w0
+    }
 }
 
 /// String: g(x, t) = J0(w0 sqrt(t^2 - x^2/c^2)) / (2 sqrt(T rho)) for
@@ -460,6 +473,11 @@ impl Response for StringResponse {
             self.src.density.support().0 / self.c
         }
     }
+
+    fn bandwidth(&self) -> f64 {
+        // J0(w0 tau), tau ~ t far from the front
+        self.w0
+    }
 }
 
 // ---------------------------------------------------------------- exact
@@ -470,15 +488,19 @@ impl Response for StringResponse {
 struct Accuracy {
     time_points: usize,
     space_points: usize,
+    /// membranes: the late-time distance series where it converges
+    series: bool,
 }
 
 const PRODUCTION: Accuracy = Accuracy {
     time_points: 8,
     space_points: 32,
+    series: true,
 };
 const CHECK: Accuracy = Accuracy {
     time_points: 12,
     space_points: 64,
+    series: false,
 };
 
 fn positive(x: f64, what: &str) -> Result<f64, KernelError> {
@@ -653,15 +675,21 @@ fn responses_for(
         } => {
             let rules = Arc::new(Rules::new(acc.space_points));
             let (c, w0) = ((tension / density).sqrt(), (foundation / density).sqrt());
+            let series: Vec<Option<DistanceSeries>> = sources
+                .par_iter()
+                .map(|src| acc.series.then(|| DistanceSeries::new(&src.density, c, w0)))
+                .collect();
             sources
                 .iter()
-                .map(|src| {
+                .zip(series)
+                .map(|(src, series)| {
                     Box::new(MembraneResponse {
                         c,
                         tension,
                         w0,
                         src: src.clone(),
                         rules: rules.clone(),
+                        series,
                     }) as Box<dyn Response>
                 })
                 .collect()
@@ -762,7 +790,7 @@ pub fn exact_kernel_with(
         }
     }
     let mut kernel = FohKernel::empty(nc, steps, dt);
-    let rule = TimeRule::new(PRODUCTION.time_points);
+    let rule = TimeRule::with_coarse(PRODUCTION.time_points);
     let check_rule = TimeRule::new(CHECK.time_points);
     let mut worst_error = 0.0f64;
     let mut scale = 0.0f64;
@@ -796,8 +824,9 @@ pub fn exact_kernel_with(
 }
 
 /// Largest deviation of a response's moments from those of a finer rule on
-/// sample steps: every 127th from its start, and the steps holding its
-/// singular times (up to 8 of them).
+/// sample steps: the first four from its start and then at doubling
+/// distances (where the response changes fastest), 16 spread evenly over
+/// the run, and the steps holding its singular times (up to 8 of them).
 pub(crate) fn sample_deviation(
     resp: &dyn Response,
     check: &dyn Response,
@@ -808,7 +837,12 @@ pub(crate) fn sample_deviation(
 ) -> f64 {
     let sing = singular_set(check);
     let first = ((resp.start() / dt).floor().max(0.0) as usize).min(n);
-    let mut ks: Vec<usize> = (first..n).step_by(127).collect();
+    let mut ks: Vec<usize> = (0..4)
+        .chain((2..usize::BITS).map(|b| 1usize << b))
+        .map(|o| first.saturating_add(o))
+        .chain((0..16).map(|i| first + (n - first) * i / 16))
+        .filter(|&k| k < n)
+        .collect();
     let every = sing.len().div_ceil(8).max(1);
     for &s in sing.iter().step_by(every) {
         let k = (s / dt).floor() as usize;
@@ -819,16 +853,24 @@ pub(crate) fn sample_deviation(
     ks.sort_unstable();
     ks.dedup();
     let sp = singular_set(resp);
-    ks.iter()
+    ks.par_iter()
         .map(|&k| {
             let a = interval_moments(resp, &sp, k, dt, rule);
             let b = interval_moments(check, &sing, k, dt, check_rule);
             (0..5).map(|j| (a[j] - b[j]).abs()).fold(0.0, f64::max)
         })
-        .fold(0.0, f64::max)
+        .reduce(|| 0.0, f64::max)
 }
 
 // ---------------------------------------------------------------- modal
+
+/// (H_0, amplitude of sin(m x) in H_m, x = w dt) of one mode: its
+/// displacement at step k is H_0 G_k + a sum_{m>=1} sin(m x) G_(k-m) for
+/// the modal force history G.
+pub(crate) fn mode_displacement_coefficients(w: f64, mass: f64, dt: f64) -> (f64, f64, f64) {
+    let c = mode_coefficients(w, mass, dt);
+    (c.h0, c.ah, c.x)
+}
 
 /// Closed-form FOH coefficients of one mode, h = sin(w t)/(M w), x = w dt:
 ///   H_0 = dt^2/M (1 - sin x/x)/x^2,  H_m = 2 dt (1 - cos x)/x^2 sin(m x)/(M w),

@@ -7,4 +7,5 @@ pub mod density;
 pub mod kernel;
 pub mod plate;
 pub mod quadrature;
+pub mod series;
 pub mod special;

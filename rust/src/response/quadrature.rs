@@ -170,6 +170,12 @@ pub trait Response: Sync {
     fn start(&self) -> f64 {
         0.0
     }
+    /// A rate w such that h grows at most like exp(w |Im t|) off the real
+    /// axis, away from the singular times (an oscillation's frequency);
+    /// infinite when unknown, which keeps the full rule everywhere.
+    fn bandwidth(&self) -> f64 {
+        f64::INFINITY
+    }
 }
 
 /// How the time axis is cut for the moments.
@@ -186,6 +192,15 @@ pub struct TimeRule {
     /// part's size, p >= 2 for every response graded here (a jump needs no
     /// grading: h is analytic on each side).
     pub min_piece: f64,
+    /// Shorter rules for pieces far from every singular time, as
+    /// (distance / length at least, bandwidth * length at most, rule); the
+    /// first that fits is used. A function analytic within the Bernstein
+    /// ellipse of parameter R (R = x + sqrt(x^2 - 1), x = 1 + 2 distance /
+    /// length) and growing there like exp(bandwidth |Im t|) is integrated
+    /// by the n-point rule with error below (64/15) M R^-2n (Trefethen,
+    /// Approximation Theory and Approximation Practice, ch. 19): with the
+    /// tiers below that is < 1e-17 of the function's size.
+    pub coarse: Vec<(f64, f64, Gauss)>,
 }
 
 impl TimeRule {
@@ -194,7 +209,28 @@ impl TimeRule {
             gauss: Gauss::new(n),
             separation: 1.0,
             min_piece: 1e-5,
+            coarse: Vec::new(),
         }
+    }
+
+    /// `new(n)`, with the shorter rules where they are as accurate.
+    pub fn with_coarse(n: usize) -> TimeRule {
+        let mut r = TimeRule::new(n);
+        r.coarse = [(512.0, 0.01, 3), (64.0, 0.05, 4), (8.0, 0.2, 6)]
+            .into_iter()
+            .filter(|&(_, _, m)| m < n)
+            .map(|(d, b, m)| (d, b, Gauss::new(m)))
+            .collect();
+        r
+    }
+
+    /// The rule for a piece of this length, this far from every singular
+    /// time, of a response of this bandwidth (all in units of dt).
+    fn pick(&self, len: f64, dist: f64, bandwidth: f64) -> &Gauss {
+        self.coarse
+            .iter()
+            .find(|(d, b, _)| dist >= d * len && bandwidth * len <= *b)
+            .map_or(&self.gauss, |(_, _, g)| g)
     }
 }
 
@@ -253,10 +289,21 @@ pub fn interval_moments(
     let local: Vec<f64> = sing[lo..hi].iter().map(|&s| (s - t0) / dt).collect();
     let mut ps = Vec::new();
     pieces(0.0, 1.0, &local, rule, &mut ps);
+    // distance of the whole step from every singular time, in steps (the
+    // pieces' own distances are to the nearby ones only)
+    let far = if lo < hi {
+        0.0
+    } else {
+        let before = lo.checked_sub(1).map_or(f64::INFINITY, |i| t0 - sing[i]);
+        let after = sing.get(hi).map_or(f64::INFINITY, |s| s - t0 - dt);
+        before.min(after) / dt
+    };
+    let bandwidth = h.bandwidth() * dt;
     let mut m = [0.0; 5];
     for (a, b) in ps {
         let l = b - a;
-        for (x, w) in rule.gauss.x.iter().zip(&rule.gauss.w) {
+        let gauss = rule.pick(l, far, bandwidth);
+        for (x, w) in gauss.x.iter().zip(&gauss.w) {
             let xi = a + l * x;
             let hv = h.value(t0 + dt * xi) * w * l * dt;
             let wt = weights(xi);

@@ -160,11 +160,12 @@ impl Scheme {
     }
 
     /// Physical modal displacements at the state's time, into `out`.
-    pub fn modal_displacement(&self, s: &State, out: &mut [f64]) {
-        match &self.kind {
+    pub fn modal_displacement(&mut self, s: &State, out: &mut [f64]) {
+        match &mut self.kind {
             Kind::Iterative(it) => it.modal_displacement(s, out),
             Kind::Splitting(sp) => out.copy_from_slice(&sp.q()[..out.len()]),
-            Kind::Response(_) | Kind::Verlet(_) => {}
+            Kind::Response(r) => r.modal_displacement(out),
+            Kind::Verlet(_) => {}
         }
     }
 

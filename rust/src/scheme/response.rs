@@ -18,10 +18,13 @@ use std::sync::{Arc, Mutex, OnceLock};
 use nalgebra::DMatrix;
 
 use super::{solve_boundary, SolveStats};
+use crate::boundary::ModalSet;
 use crate::error::RunError;
 use crate::model::{Model, ResponseBoundary};
 use crate::response::convolution::History;
-use crate::response::kernel::{exact_kernel, modal_kernel, FohKernel, KernelError};
+use crate::response::kernel::{
+    exact_kernel, modal_kernel, mode_displacement_coefficients, FohKernel, KernelError,
+};
 use crate::solver::Solver;
 use crate::state::State;
 
@@ -94,6 +97,74 @@ pub struct Response {
     work: f64,
     /// Time spent building the kernel (0 when a cached one was reused).
     pub kernel_seconds: f64,
+    field: Option<FieldModes>,
+}
+
+/// Modal amplitudes for field snapshots, from the force history alone: a
+/// mode's displacement at step k is H_0 G_k + a Im(e^{ikx} S_k), S_k =
+/// sum_{j<k} e^{-ijx} G_j with G its modal force (the Duhamel sum of the
+/// `kernel = "modes"` coefficients). S is brought up to date only at a
+/// snapshot, so the modes cost nothing between snapshots and in total one
+/// complex multiply-add per mode and step - and only for a scene that
+/// records the field.
+struct FieldModes {
+    /// (H_0, a, x) per mode
+    coef: Vec<(f64, f64, f64)>,
+    /// phi[contact][mode], as in the mode set
+    phi: Vec<Vec<f64>>,
+    s_re: Vec<f64>,
+    s_im: Vec<f64>,
+    /// steps already summed into S
+    done: usize,
+}
+
+impl FieldModes {
+    fn new(set: &ModalSet, h: f64) -> FieldModes {
+        let n = set.len();
+        FieldModes {
+            coef: (0..n)
+                .map(|k| mode_displacement_coefficients(set.omega[k], set.mass[k], h))
+                .collect(),
+            phi: set.phi.clone(),
+            s_re: vec![0.0; n],
+            s_im: vec![0.0; n],
+            done: 0,
+        }
+    }
+
+    /// q at the newest step of `history` (k = its length - 1).
+    fn displacement(&mut self, history: &History, out: &mut [f64]) {
+        let forces: Vec<&[f64]> = (0..self.phi.len()).map(|j| history.forces(j)).collect();
+        let k = forces[0].len() - 1;
+        let g = |n: usize, j: usize| -> f64 {
+            forces
+                .iter()
+                .zip(&self.phi)
+                .map(|(f, phi)| f[j] * phi[n])
+                .sum()
+        };
+        for (n, &(h0, a, x)) in self.coef.iter().enumerate() {
+            // the rotation is re-seeded at every snapshot, so its rounding
+            // grows over one snapshot interval only
+            let (s1, c1) = x.sin_cos();
+            let (mut sn, mut cs) = (self.done as f64 * x).sin_cos();
+            let (mut re, mut im) = (self.s_re[n], self.s_im[n]);
+            for j in self.done..k {
+                let gj = g(n, j);
+                // e^{-ijx} = cs - i sn
+                re += gj * cs;
+                im -= gj * sn;
+                let next = sn * c1 + cs * s1;
+                cs = cs * c1 - sn * s1;
+                sn = next;
+            }
+            self.s_re[n] = re;
+            self.s_im[n] = im;
+            let (sk, ck) = (k as f64 * x).sin_cos();
+            out[n] = h0 * g(n, k) + a * (ck * im + sk * re);
+        }
+        self.done = k;
+    }
 }
 
 impl Response {
@@ -136,7 +207,16 @@ impl Response {
             past: vec![0.0; KINDS * nc],
             work: 0.0,
             kernel_seconds,
+            field: b.field_modes.as_ref().map(|set| FieldModes::new(set, h)),
         })
+    }
+
+    /// The field modes' amplitudes at the current step (a scene that
+    /// records the field; nothing otherwise).
+    pub fn modal_displacement(&mut self, out: &mut [f64]) {
+        if let Some(f) = &mut self.field {
+            f.displacement(&self.history, out);
+        }
     }
 
     /// The kernel's own error estimate (relative).
