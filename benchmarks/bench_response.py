@@ -66,6 +66,22 @@ def main() -> None:
             f"  |tf - exact| = {abs(m['transmitted_fraction'] - exact):.2e}   time / exact {t / t_cold:6.1f}x"
         )
 
+    print("== time-step convergence of the exact response (no modes; dt = contact time / n)")
+    contact = 1.8052625504572353
+    fractions = {}
+    for n in (200, 400, 800, 1600):
+        s, t = timed(response_scene(**{"solver.dt": contact / n}))
+        fractions[n] = s["transmitted_fraction"]
+        print(
+            f"n = {n:4d}  tf = {s['transmitted_fraction']:.12f}  energy error {s['energy_error']:.2e}  "
+            f"kernel error {s['kernel_error']:.1e}  {t:.3f} s"
+        )
+    limit = (4 * fractions[1600] - fractions[800]) / 3
+    print(f"Richardson limit (n = 800, 1600; second order): tf = {limit:.10f}, the untruncated value at dt -> 0")
+    for a, b in ((200, 400), (400, 800)):
+        order = np.log2(abs(fractions[a] - limit) / abs(fractions[b] - limit))
+        print(f"  observed order of the fraction error, n = {a} -> {b}: {order:.2f}")
+
     print("== 46-point mass-ratio sweep (eps 0.1 .. 1)")
     eps = np.linspace(0.1, 1.0, 46)
     t0 = time.perf_counter()

@@ -31,8 +31,17 @@ three stages) at the same N and the hardware bound of the chain step (see
 `chain_bound`). granrs and numpy agree to the last bit in the trajectory on
 this scene; the agreement line checks the final chain energy.
 
+The threads table (--only-threads-table, or with everything else): the
+iterative membrane pass without folding at 256 x 256 counts (16,384 kept
+modes, one chunk: never split) and 1024 x 1024 (262,144: split over
+solver.threads), on 1 and 2 threads, ns per mode-step from
+stats["wall_seconds"], best of --repeat, beside the bytes the pass moves per
+mode-step (ten coefficients read, the pair read and written: 112 B) and the
+bandwidth that implies.
+
     python benchmarks/bench_schemes.py [--t-end 30] [--dt 0.01] [--modes 256 256]
                                        [--json out.json]
+    python benchmarks/bench_schemes.py --only-threads-table
 """
 
 from __future__ import annotations
@@ -267,6 +276,37 @@ def chain_table(args):
 # ----------------------------------------------------------------------------
 
 
+PASS_BYTES = 112  # per mode-step: 10 coefficients + (q, v) read and written
+
+
+def threads_table(args):
+    """ns per mode-step of the iterative pass at 16,384 and 262,144 modes, on
+    1 and 2 threads (solver.threads), in one run."""
+    rows = []
+    for counts, t_end in ((256, 20.0), (1024, 5.0)):
+        per = {}
+        for threads in (1, 2):
+            scene = membrane_scene("iterative", t_end, 0.01, (counts, counts))
+            scene["solver"]["threads"] = threads
+            b = best_of(args.repeat, run_granrs, scene)
+            st = b["result"]
+            ns = b["engine_s"] / (st["steps"] * st["modes"]) * 1e9
+            per[threads] = ns
+            rows.append({"modes": int(st["modes"]), "threads": threads, "ns_per_mode_step": ns})
+        n = int(st["modes"])
+        print(
+            f"iterative pass, {n:>7d} modes: 1 thread {per[1]:.2f} ns/mode-step "
+            f"({PASS_BYTES / per[1]:.0f} GB/s), 2 threads {per[2]:.2f} "
+            f"({PASS_BYTES / per[2]:.0f} GB/s): x{per[1] / per[2]:.2f} on 2 threads"
+        )
+    print(
+        f"  bytes a mode-step: {PASS_BYTES} (16,384 modes: 1.8 MB, inside one core's 2 MB L2; "
+        "262,144: 29 MB, in L3); the arithmetic (16 vector operations per 4 modes, "
+        "2 FMA ports x 4 lanes at 2 GHz) bounds it at 0.25 ns"
+    )
+    return rows
+
+
 def run_granrs(scene):
     """One granrs run through the compiled core, ``granrs._core.simulate``
     (scene JSON in, (tables, stats) out - the layer every Python entry point
@@ -369,8 +409,13 @@ def main(argv=None):
         help="steps of the numpy chain in the chain table (its cost per step does not depend on them)",
     )
     p.add_argument("--only-chain-table", action="store_true", help="skip the membrane and wall-chain comparison")
+    p.add_argument("--only-threads-table", action="store_true", help="only the modal pass on 1 and 2 threads")
     p.add_argument("--json", metavar="PATH", help="save the figures as JSON")
     args = p.parse_args(argv)
+
+    if args.only_threads_table:
+        threads_table(args)
+        return 0
 
     if args.only_chain_table:
         table = chain_table(args)
@@ -487,6 +532,7 @@ def main(argv=None):
 
     table = chain_table(args)
     ok = ok and table["agreement_ok"]
+    threads_table(args)
 
     if args.json:
         figures = {

@@ -425,11 +425,16 @@ def sweep(
 
 
 def _prepare(base: Scene, points: Sequence[Mapping[str, Any]]) -> list[Scene | SceneError]:
-    """Each point's scene, or its refusal."""
+    """Each point's scene, or its refusal. The points share the cores, so
+    each runs on one thread unless the scene or the point says otherwise
+    (``solver.threads``)."""
     out: list[Scene | SceneError] = []
     for values in points:
         try:
-            out.append(base.with_values(values))
+            scene = base.with_values(values)
+            if scene.get("solver.threads", None) is None:
+                scene = scene.with_values({"solver.threads": 1})
+            out.append(scene)
         except SceneError as err:
             out.append(err)
     return out

@@ -402,6 +402,8 @@ pub struct SolverSpec {
     pub mollify: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_energy_error: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<i64>,
 }
 
 pub const DEFAULT_ITERATION_TOLERANCE: f64 = 1e-12;

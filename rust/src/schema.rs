@@ -417,6 +417,7 @@ pub const KEYS: &[Key] = &[
         "filter modes with omega dt ~ pi out of the contact coupling (splitting methods: no impulse-method resonance)",
     )
     .default("true"),
+    key(S, "threads", Ty::Int(1, 4096), "threads inside one run: the modal pass is split over them when the boundary keeps at least 65,536 modes (results do not depend on the count); a sweep runs its points on one thread each unless this is given").default("all cores"),
     key(S, "max_energy_error", Ty::Float(POSITIVE), "a run whose relative energy error exceeds this stops with an error").default("0.1"),
     // output
     key(O, "every", Ty::Int(1, 1_000_000_000_000), "keep every n-th step in the time series").default("10"),

@@ -26,6 +26,8 @@ pub struct Solver {
     /// splitting schemes (see `scheme::splitting::mollifier`).
     pub mollify: bool,
     pub max_energy_error: f64,
+    /// Threads inside one run (`scheme::parallel`).
+    pub threads: usize,
 }
 
 /// Steps per fastest contact of the fixed-step accuracy presets, and the
@@ -118,6 +120,10 @@ impl Solver {
             mollify: sv.mollify.unwrap_or(true)
                 && matches!(method, Method::Splitting | Method::Splitting4),
             max_energy_error: sv.max_energy_error.unwrap_or(DEFAULT_MAX_ENERGY_ERROR),
+            threads: sv.threads.map_or_else(
+                || std::thread::available_parallelism().map_or(1, |n| n.get()),
+                |t| t as usize,
+            ),
         })
     }
 

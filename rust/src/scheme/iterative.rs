@@ -10,6 +10,7 @@
 use nalgebra::DMatrix;
 use wide::f64x4;
 
+use super::parallel::{parallel, Partials};
 use super::{solve_boundary, SolveStats};
 use crate::boundary::ModalSet;
 use crate::error::RunError;
@@ -79,6 +80,35 @@ pub struct Iterative {
     acc_w: Vec<f64>,
     acc_t: Vec<f64>,
     acc_r: Vec<f64>,
+    /// chunked sums of a single-chain pass (`scheme::parallel`)
+    partials: Partials<4>,
+}
+
+/// The single-chain pass over some modes: the new pair, and the partial
+/// sums of phi q, phi v, the energy E' and r (see `advance_modes`).
+#[inline(always)]
+fn pass_chunk(
+    q: &mut [[f64; LANES]],
+    v: &mut [[f64; LANES]],
+    blocks: &[Block],
+    f0: f64x4,
+) -> [f64x4; 4] {
+    let (mut aw, mut at, mut ae, mut ar) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+    for b in 0..q.len() {
+        let k = &blocks[b];
+        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        // fused multiply-adds: fewer roundings and half the operations
+        let f = f0 * k.phi;
+        let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
+        let vn = k.c.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
+        q[b] = qn.to_array();
+        v[b] = vn.to_array();
+        aw = k.phi.mul_add(qn, aw);
+        at = k.phi.mul_add(vn, at);
+        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
+        ar = k.rb.mul_add(vn, k.ra.mul_add(qn, ar));
+    }
+    [aw, at, ae, ar]
 }
 
 /// (1 - cos x)/x^2, free of cancellation.
@@ -148,6 +178,7 @@ impl Iterative {
             acc_w: vec![0.0; nc],
             acc_t: vec![0.0; nc],
             acc_r: vec![0.0; nc],
+            partials: Partials::new(padded(n) / LANES, parallel(n, solver.threads)),
         };
         for k in 0..n {
             let (w, m) = (set.omega[k], set.mass[k]);
@@ -323,26 +354,12 @@ impl Iterative {
 
     /// One pass for a single chain; returns the partial energy E'.
     fn pass_single(&mut self) -> f64 {
-        let f0 = self.f_old[0];
+        let f0 = f64x4::splat(self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
-        let blocks = &self.blocks[..nb];
-        let f0 = f64x4::splat(f0);
-        let (mut aw, mut at, mut ae, mut ar) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for b in 0..nb {
-            let k = &blocks[b];
-            let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-            // fused multiply-adds: fewer roundings and half the operations
-            let f = f0 * k.phi;
-            let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
-            let vn = k.c.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
-            q[b] = qn.to_array();
-            v[b] = vn.to_array();
-            aw = k.phi.mul_add(qn, aw);
-            at = k.phi.mul_add(vn, at);
-            ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
-            ar = k.rb.mul_add(vn, k.ra.mul_add(qn, ar));
-        }
+        let [aw, at, ae, ar] = self.partials.run(q, v, &self.blocks[..nb], |q, v, blocks| {
+            pass_chunk(q, v, blocks, f0)
+        });
         self.acc_w[0] = aw.reduce_add();
         self.acc_t[0] = at.reduce_add();
         self.acc_r[0] = ar.reduce_add();

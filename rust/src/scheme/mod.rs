@@ -12,6 +12,7 @@
 pub mod adaptive;
 pub mod granules;
 pub mod iterative;
+pub mod parallel;
 pub mod response;
 pub mod splitting;
 
@@ -72,6 +73,7 @@ impl Scheme {
                 &fractions,
                 h,
                 solver.mollify,
+                solver.threads,
             )),
             (BoundaryModel::Response(b), _) => Kind::Response(Box::new(
                 // the kernel's parameters were checked when the scene compiled

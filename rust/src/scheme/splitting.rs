@@ -13,10 +13,11 @@
 use nalgebra::DMatrix;
 use wide::f64x4;
 
+use super::parallel::{parallel, Partials};
 use super::set_boundary_contact;
 use crate::boundary::ModalSet;
 use crate::model::Model;
-use crate::simd::{lanes, modal_lanes, pad, LANES};
+use crate::simd::{lanes, modal_lanes, pad, padded, LANES};
 use crate::state::{ModalState, State};
 
 /// Stage fractions of one step: Strang, and Yoshida's triple jump.
@@ -75,10 +76,44 @@ pub struct Splitting {
     f_old: Vec<f64>,
     acc_w: Vec<f64>,
     acc_s: Vec<f64>,
+    /// chunked sums of a single-chain pass (`scheme::parallel`)
+    partials: Partials<3>,
+}
+
+/// The single-chain pass over some modes: the new pair, and the partial
+/// sums of phi q, phi v and the energy E'.
+#[inline(always)]
+fn pass_chunk(
+    q: &mut [[f64; LANES]],
+    v: &mut [[f64; LANES]],
+    blocks: &[Block],
+    f0: f64x4,
+) -> [f64x4; 3] {
+    let (mut aw, mut asum, mut ae) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+    for b in 0..q.len() {
+        let k = &blocks[b];
+        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let vh = (k.kick * f0).mul_add(k.phi, vo);
+        let qn = k.c.mul_add(qo, k.sw * vh);
+        let vn = k.c.mul_add(vh, k.nws * qo);
+        q[b] = qn.to_array();
+        v[b] = vn.to_array();
+        aw = k.phi.mul_add(qn, aw);
+        asum = k.phi.mul_add(vn, asum);
+        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
+    }
+    [aw, asum, ae]
 }
 
 impl Splitting {
-    pub fn new(model: &Model, set: &ModalSet, fractions: &[f64], h: f64, mollify: bool) -> Self {
+    pub fn new(
+        model: &Model,
+        set: &ModalSet,
+        fractions: &[f64],
+        h: f64,
+        mollify: bool,
+        threads: usize,
+    ) -> Self {
         let nc = model.chains.len();
         let n = set.len();
         let phi_eff: Vec<Vec<f64>> = if mollify {
@@ -183,6 +218,7 @@ impl Splitting {
             f_old: vec![0.0; nc],
             acc_w: vec![0.0; nc],
             acc_s: vec![0.0; nc],
+            partials: Partials::new(padded(n) / LANES, parallel(n, threads)),
         }
     }
 
@@ -289,19 +325,9 @@ impl Splitting {
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].blocks[..nb];
-        let (mut aw, mut asum, mut ae) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for b in 0..nb {
-            let k = &blocks[b];
-            let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-            let vh = (k.kick * f0).mul_add(k.phi, vo);
-            let qn = k.c.mul_add(qo, k.sw * vh);
-            let vn = k.c.mul_add(vh, k.nws * qo);
-            q[b] = qn.to_array();
-            v[b] = vn.to_array();
-            aw = k.phi.mul_add(qn, aw);
-            asum = k.phi.mul_add(vn, asum);
-            ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
-        }
+        let [aw, asum, ae] = self
+            .partials
+            .run(q, v, blocks, |q, v, blocks| pass_chunk(q, v, blocks, f0));
         self.acc_w[0] = aw.reduce_add();
         self.acc_s[0] = asum.reduce_add();
         ae.reduce_add()
