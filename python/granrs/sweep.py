@@ -186,7 +186,7 @@ def run_point(
         point_scene = scene if isinstance(scene, Scene) else Scene.from_json(scene)
     except SceneError as err:
         return f"refused: {err}"
-    outcome = _core.simulate_many([point_scene.to_json()], False)[0]
+    outcome = _core.simulate_many([_one_thread(point_scene)], False)[0]
     if isinstance(outcome, SceneError):
         return f"refused: {outcome}"
     if isinstance(outcome, BaseException):
@@ -210,6 +210,15 @@ def run_point(
     except Exception as err:  # noqa: BLE001 - a point that fails is a row, never the end of the sweep
         return f"failed: {type(err).__name__}: {err}"
     return summary
+
+
+def _one_thread(scene: Scene) -> str:
+    """The scene's JSON for the core, on one thread unless the scene sets
+    ``solver.threads``: a sweep's points already fill the cores. The scene a
+    point records stays the one the user wrote."""
+    data = json.loads(scene.to_json())
+    data.setdefault("solver", {}).setdefault("threads", 1)
+    return json.dumps(data)
 
 
 def default_workers() -> int:
@@ -425,16 +434,11 @@ def sweep(
 
 
 def _prepare(base: Scene, points: Sequence[Mapping[str, Any]]) -> list[Scene | SceneError]:
-    """Each point's scene, or its refusal. The points share the cores, so
-    each runs on one thread unless the scene or the point says otherwise
-    (``solver.threads``)."""
+    """Each point's scene, or its refusal."""
     out: list[Scene | SceneError] = []
     for values in points:
         try:
-            scene = base.with_values(values)
-            if scene.get("solver.threads", None) is None:
-                scene = scene.with_values({"solver.threads": 1})
-            out.append(scene)
+            out.append(base.with_values(values))
         except SceneError as err:
             out.append(err)
     return out
