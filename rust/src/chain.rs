@@ -22,6 +22,17 @@ pub struct ChainParams {
     pub at: Vec<f64>,
     /// Radius of the last granule, when the chain is given by its material.
     pub radius_last: Option<f64>,
+    /// Initial velocity of every granule (striker first, if any), when the
+    /// scene gives more than an impact velocity of granule 0.
+    pub velocities: Option<Vec<f64>>,
+    /// Prescribed force on granule 0: half-sine (amplitude, duration) and
+    /// (t, F) table.
+    pub pulse: Option<(f64, f64)>,
+    pub force_table: Vec<(f64, f64)>,
+    /// Hunt-Crossley alpha of the chain's contacts (0: elastic).
+    pub alpha: f64,
+    /// Static force through the chain (0: none).
+    pub precompression: f64,
 }
 
 /// Granule i of a dimer is heavy when it sits at an even place counted from
@@ -138,11 +149,51 @@ pub fn chain_params(
         },
         None => Vec::new(),
     };
+    let mut gaps = common
+        .gaps
+        .clone()
+        .unwrap_or_else(|| vec![0.0; n.saturating_sub(1)]);
+    let (mut masses, mut k) = (masses, k);
+    let mut velocities = common.velocities.clone();
+    if let Some(st) = common.striker {
+        // in contact with granule 0 at the chain's first contact constant
+        // (one granule: its own stiffness, or a contact of its material)
+        let k0 = match (k.first(), spec.material()) {
+            (Some(&k0), _) => k0,
+            (None, Some(m)) => {
+                let (r, e, nu) = (
+                    m.radius.unwrap(),
+                    m.youngs_modulus.unwrap(),
+                    m.poisson_ratio.unwrap(),
+                );
+                hertz_constant(r, e, nu, Some(r), e, nu)
+            }
+            (None, None) => common.stiffness.unwrap_or(1.0),
+        };
+        masses.insert(0, st.mass);
+        k.insert(0, k0);
+        gaps.insert(0, 0.0);
+        let mut v = vec![0.0; masses.len()];
+        v[0] = st.velocity;
+        velocities = Some(v);
+    }
+    let alpha = match (common.damping, common.restitution, common.restitution_speed) {
+        (Some(a), _, _) => a,
+        (None, Some(e), Some(v)) => crate::dissipation::alpha_for_restitution(e, v),
+        _ => 0.0,
+    };
     Ok(ChainParams {
-        gaps: common
-            .gaps
-            .clone()
-            .unwrap_or_else(|| vec![0.0; n.saturating_sub(1)]),
+        gaps,
+        velocities,
+        pulse: common.pulse.map(|p| (p.amplitude, p.duration)),
+        force_table: common
+            .force_table
+            .iter()
+            .flatten()
+            .map(|r| (r[0], r[1]))
+            .collect(),
+        alpha,
+        precompression: common.precompression.unwrap_or(0.0),
         masses,
         k,
         k_b,

@@ -28,6 +28,10 @@ pub struct Bookkeeping {
     pub work: f64,
     pub power: Vec<f64>,
     pub wall_seconds: f64,
+    /// Drive power (all of it, its time-dependent part) and dissipated
+    /// power at the last step, for the trapezoid sums of the energy balance.
+    #[serde(default)]
+    pub p_balance: [f64; 3],
 }
 
 /// The stepper's part: a fixed-step scheme's stored pair and time count, or
@@ -54,6 +58,9 @@ struct Header {
     fingerprint: String,
     t: f64,
     e_boundary: f64,
+    /// The state's balance integrals: dissipated, work, work_dynamic, p_diss.
+    #[serde(default)]
+    balance: [f64; 4],
     book: Bookkeeping,
     rows: Vec<(String, u64)>,
     stepper: StepperHeader,
@@ -178,6 +185,7 @@ impl Checkpoint {
             fingerprint: fingerprint(model, solver),
             t: s.t,
             e_boundary: s.e_boundary,
+            balance: [s.dissipated, s.work, s.work_dynamic, s.p_diss],
             book: book.clone(),
             rows: rows.clone(),
             stepper: stepper_header,
@@ -273,6 +281,7 @@ impl Checkpoint {
         }
         s.t = self.header.t;
         s.e_boundary = self.header.e_boundary;
+        [s.dissipated, s.work, s.work_dynamic, s.p_diss] = self.header.balance;
         let (q, v) = (&self.arrays[10], &self.arrays[11]);
         match (stepper, &self.header.stepper) {
             (Stepper::Fixed(sc), StepperHeader::Fixed { t0, n, stats }) => {

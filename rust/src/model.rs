@@ -20,6 +20,9 @@ pub struct ChainModel {
     pub offset: usize,
     pub len: usize,
     pub velocity: f64,
+    /// Initial velocity of every granule, when the scene gives more than an
+    /// impact velocity of granule 0 (`velocities`, `striker`).
+    pub velocities: Option<Vec<f64>>,
 }
 
 impl ChainModel {
@@ -87,6 +90,15 @@ pub struct Model {
     /// What the user should know about the compiled scene (e.g. explicit
     /// modes below the preset's rule); carried into the summary.
     pub warnings: Vec<String>,
+    /// Hunt-Crossley alpha per contact (indexed like `k`), when any chain
+    /// dissipates.
+    pub damping: Option<Vec<f64>>,
+    /// Force on granule 0 of each chain, when any chain is driven
+    /// (pulse, force table, precompression).
+    pub drives: Option<Vec<crate::excitation::Drive>>,
+    /// Elastic energy of the static configuration at t = 0 (chains,
+    /// interfaces and boundary; 0 without precompression).
+    pub e_static: f64,
 }
 
 impl Model {
@@ -123,8 +135,43 @@ impl Model {
     pub fn e_in(&self) -> f64 {
         self.chains.iter().map(|c| self.e_in_chain(c)).sum()
     }
+    /// Kinetic energy given at t = 0 (the work of a drive is added by the
+    /// run: `Output`'s e_in is this plus the work of the pulse or table).
     pub fn e_in_chain(&self, c: &ChainModel) -> f64 {
-        0.5 * self.mass[c.offset] * c.velocity * c.velocity
+        match &c.velocities {
+            None => 0.5 * self.mass[c.offset] * c.velocity * c.velocity,
+            Some(v) => v
+                .iter()
+                .zip(&self.mass[c.range()])
+                .map(|(v, m)| 0.5 * m * v * v)
+                .sum(),
+        }
+    }
+    /// Energy scale of the run before it is known: the kinetic energy given
+    /// plus, per driven chain, I^2 / (2 m_0) of its impulse I, or the
+    /// static energy when nothing else excites the scene.
+    pub fn e_in_estimate(&self) -> f64 {
+        let mut e = self.e_in();
+        if let Some(drives) = &self.drives {
+            for (c, d) in self.chains.iter().zip(drives) {
+                let i = d.impulse();
+                e += 0.5 * i * i / self.mass[c.offset];
+            }
+        }
+        if e > 0.0 {
+            e
+        } else {
+            self.e_static
+        }
+    }
+    /// Drive forces on each chain's granule 0 at time t, into `out`.
+    #[inline]
+    pub fn drive_forces(&self, t: f64, out: &mut [f64]) {
+        if let Some(d) = &self.drives {
+            for (o, d) in out.iter_mut().zip(d) {
+                *o = d.force(t);
+            }
+        }
     }
 }
 
@@ -138,7 +185,38 @@ fn scale_of(scene: &Scene, chains: &[ChainParams]) -> UnitScale {
         c0.k.first()
             .copied()
             .unwrap_or(if c0.k_b > 0.0 { c0.k_b } else { 1.0 });
-    UnitScale::from_reference(m_ref, k_ref, scene.max_velocity())
+    UnitScale::from_reference(m_ref, k_ref, excitation_speed(scene, chains))
+}
+
+/// The scene's speed scale: the largest impact velocity (as before the
+/// excitation keys), or of any granule, striker, or impulse / m_0 of a
+/// drive; for a precompression alone, the static overlap times the
+/// contact's linear frequency.
+fn excitation_speed(scene: &Scene, chains: &[ChainParams]) -> f64 {
+    let mut v = scene.max_velocity();
+    for c in chains {
+        v = v.max(chain_speed(c));
+    }
+    v
+}
+
+fn chain_speed(c: &ChainParams) -> f64 {
+    let mut v: f64 = 0.0;
+    if let Some(vs) = &c.velocities {
+        v = vs.iter().fold(v, |a, x| a.max(x.abs()));
+    }
+    let drive = crate::excitation::Drive {
+        f0: 0.0,
+        pulse: c.pulse,
+        table: c.force_table.clone(),
+    };
+    v = v.max((drive.impulse() / c.masses[0]).abs());
+    if v == 0.0 && c.precompression > 0.0 {
+        let k = c.k.first().copied().unwrap_or(c.k_b);
+        let d0 = (c.precompression / k).powf(2.0 / 3.0);
+        v = d0 * (1.5 * k * d0.sqrt() / c.masses[0]).sqrt();
+    }
+    v
 }
 
 /// Fastest contact of the scene: every contact kind at twice the largest
@@ -147,6 +225,21 @@ fn fastest_contact(chains: &[ChainParams], v_max: f64) -> f64 {
     let v = 2.0 * v_max;
     let mut t = f64::INFINITY;
     for c in chains {
+        if c.precompression > 0.0 {
+            // half a period of each linearised contact, mu d'' = -(3/2) k
+            // d0^(1/2) d: the shortest time a precompressed contact resolves
+            let lin = |mu: f64, k: f64| {
+                let d0 = (c.precompression / k).powf(2.0 / 3.0);
+                std::f64::consts::PI * (mu / (1.5 * k * d0.sqrt())).sqrt()
+            };
+            for (i, &k) in c.k.iter().enumerate() {
+                let (a, b) = (c.masses[i], c.masses[i + 1]);
+                t = t.min(lin(a * b / (a + b), k));
+            }
+            if c.k_b > 0.0 {
+                t = t.min(lin(*c.masses.last().unwrap(), c.k_b));
+            }
+        }
         for (i, &k) in c.k.iter().enumerate() {
             let (a, b) = (c.masses[i], c.masses[i + 1]);
             t = t.min(contact_time(a * b / (a + b), v, k));
@@ -179,21 +272,67 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     let (lu, vu, ku) = (s.length, s.velocity(), s.hertz());
 
     let mut chains = Vec::new();
+    let mut warnings_pre: Vec<String> = Vec::new();
     let (mut mass, mut k, mut gap) = (Vec::new(), Vec::new(), Vec::new());
     let mut contacts: Vec<Vec<f64>> = Vec::new();
-    for c in &raw {
+    let (mut alpha, mut drives) = (Vec::new(), Vec::new());
+    let mut e_static = 0.0;
+    for (ci, c) in raw.iter().enumerate() {
         chains.push(ChainModel {
             offset: mass.len(),
             len: c.masses.len(),
             velocity: c.velocity / vu,
+            velocities: c
+                .velocities
+                .as_ref()
+                .map(|v| v.iter().map(|x| x / vu).collect()),
         });
         mass.extend(c.masses.iter().map(|m| m / s.mass));
         k.extend(c.k.iter().map(|x| x / ku));
         k.push(c.k_b / ku);
-        gap.extend(c.gaps.iter().map(|g| g / lu));
-        gap.push(c.g_b / lu);
+        let f0 = c.precompression / s.force();
+        if f0 > 0.0 {
+            // u is measured from the static configuration: each contact
+            // starts at its static overlap (F0/k)^(2/3) (`precompression`)
+            let n0 = gap.len();
+            gap.extend(c.gaps.iter().map(|g| g / lu));
+            gap.push(c.g_b / lu);
+            for (i, g) in gap[n0..].iter_mut().enumerate() {
+                let ki = k[n0 + i];
+                let d0 = crate::precompression::static_overlap(f0, ki);
+                *g -= d0;
+                e_static += 0.4 * f0 * d0;
+            }
+        } else {
+            gap.extend(c.gaps.iter().map(|g| g / lu));
+            gap.push(c.g_b / lu);
+        }
         contacts.push(c.at.iter().map(|x| x / lu).collect());
+        // the boundary contact dissipates on a wall only (docs/model.md)
+        let on_wall = matches!(scene.boundary, BoundarySpec::Wall(_));
+        let a = c.alpha * vu;
+        alpha.extend(std::iter::repeat_n(a, c.masses.len() - 1));
+        alpha.push(if on_wall { a } else { 0.0 });
+        if a > 0.0 && scene.boundary.flexible().is_some() {
+            warnings_pre.push(format!(
+                "chains.{ci}: contact damping acts on the inter-granule contacts only; the boundary contact of a flexible boundary stays elastic (docs/model.md, Contact dissipation)"
+            ));
+        }
+        drives.push(crate::excitation::Drive {
+            f0,
+            pulse: c.pulse.map(|(a, t)| (a / s.force(), t / s.time)),
+            table: c
+                .force_table
+                .iter()
+                .map(|&(t, f)| (t / s.time, f / s.force()))
+                .collect(),
+        });
     }
+    let damping = alpha.iter().any(|&a| a > 0.0).then_some(alpha);
+    let drives = drives
+        .iter()
+        .any(|d| *d != crate::excitation::Drive::default())
+        .then_some(drives);
     let scaled: Vec<ChainParams> = raw
         .iter()
         .zip(&chains)
@@ -204,7 +343,11 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
             ..c.clone()
         })
         .collect();
-    let v_max = chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+    let v_max = chains
+        .iter()
+        .zip(&raw)
+        .map(|(c, r)| c.velocity.max(chain_speed(r) / vu))
+        .fold(0.0, f64::max);
     let t_contact = fastest_contact(&scaled, v_max);
 
     let mut load = None;
@@ -337,7 +480,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         }
     };
 
-    let mut warnings = Vec::new();
+    let mut warnings = warnings_pre;
     // explicit counts below what the scene's preset would keep: the
     // truncation error is then larger than the preset's measured one
     if let Some(f) = scene.boundary.flexible().filter(|f| f.uses_modes()) {
@@ -386,6 +529,9 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         patch_radius: patch,
         load,
         warnings,
+        damping,
+        drives,
+        e_static,
     })
 }
 

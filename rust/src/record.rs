@@ -173,6 +173,12 @@ impl Recorder {
                     }
                 }
             }
+            if model.damping.is_some() {
+                cols.push(("dissipated".to_string(), Kind::F, e));
+            }
+            if model.drives.is_some() {
+                cols.push(("work".to_string(), Kind::F, e));
+            }
             let refs: Vec<(&str, Kind, f64)> =
                 cols.iter().map(|(a, b, c)| (a.as_str(), *b, *c)).collect();
             Table::new("energy", &refs, n)
@@ -314,12 +320,21 @@ impl Recorder {
             {
                 tab.push(i, x);
             }
-            if model.chains.len() > 1 {
-                for c in 0..model.chains.len() {
+            let nc = model.chains.len();
+            if nc > 1 {
+                for c in 0..nc {
                     tab.push(6 + 3 * c, s.kinetic[c]);
                     tab.push(7 + 3 * c, s.potential[c]);
                     tab.push(8 + 3 * c, s.interface[c]);
                 }
+            }
+            let mut i = if nc > 1 { 6 + 3 * nc } else { 6 };
+            if model.damping.is_some() {
+                tab.push(i, s.dissipated);
+                i += 1;
+            }
+            if model.drives.is_some() {
+                tab.push(i, s.work);
             }
         }
         if let Some(tab) = &mut self.interface {

@@ -262,6 +262,61 @@ pub struct ChainCommon {
     pub gaps: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub boundary_gap: Option<f64>,
+    /// Excitation beyond an impact velocity (docs/model.md, Excitation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocities: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub striker: Option<Striker>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pulse: Option<Pulse>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_table: Option<Vec<Vec<f64>>>,
+    /// Contact dissipation (docs/model.md, Contact dissipation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<f64>,
+    /// Static force through the chain onto the boundary.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precompression: Option<f64>,
+}
+
+/// An extra granule in front of granule 0, of its own mass and velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Striker {
+    pub mass: f64,
+    pub velocity: f64,
+}
+
+/// A half-sine force F(t) = amplitude sin(pi t / duration), 0 <= t <= duration,
+/// on granule 0 towards the boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pulse {
+    pub amplitude: f64,
+    pub duration: f64,
+}
+
+impl ChainCommon {
+    /// Whether anything sets this chain in motion.
+    pub fn is_excited(&self) -> bool {
+        self.velocity != 0.0
+            || self
+                .velocities
+                .as_ref()
+                .is_some_and(|v| v.iter().any(|&x| x != 0.0))
+            || self.striker.is_some_and(|s| s.velocity != 0.0)
+            || self.pulse.is_some_and(|p| p.amplitude != 0.0)
+            || self
+                .force_table
+                .as_ref()
+                .is_some_and(|t| t.iter().any(|r| r.get(1).is_some_and(|&f| f != 0.0)))
+    }
+    /// Whether the chain's contacts dissipate.
+    pub fn is_damped(&self) -> bool {
+        self.damping.is_some_and(|g| g > 0.0) || self.restitution.is_some_and(|e| e < 1.0)
+    }
 }
 
 /// SI material of a chain's granules (heavy or every granule; the light
@@ -583,10 +638,15 @@ impl Scene {
         for (i, c) in self.chains.iter().enumerate() {
             validate_chain(c, i, self)?;
         }
-        if self.max_velocity() == 0.0 {
+        let excited = self.chains.iter().any(|c| c.common().is_excited());
+        let precompressed = self
+            .chains
+            .iter()
+            .any(|c| c.common().precompression.is_some_and(|f| f > 0.0));
+        if !(excited || precompressed) {
             return Err(SceneError::new(
                 "chains.0.velocity",
-                "no chain is excited: give at least one chain a nonzero impact velocity",
+                "no chain is excited: give at least one chain a nonzero impact velocity (or velocities, a striker, a pulse or a force_table)",
             ));
         }
         validate_solver(self)?;
@@ -850,6 +910,91 @@ fn validate_chain(c: &ChainSpec, i: usize, scene: &Scene) -> Result<(), SceneErr
     }
     if let Some(f) = scene.boundary.flexible() {
         validate_contact_point(common, i, f, &scene.boundary)?;
+    }
+    validate_excitation(common, i, n, scene)?;
+    Ok(())
+}
+
+/// Excitation, dissipation and precompression keys of one chain: one way
+/// to give the initial velocities, one prescribed force, one way to give
+/// the damping.
+fn validate_excitation(
+    common: &ChainCommon,
+    i: usize,
+    n: usize,
+    scene: &Scene,
+) -> Result<(), SceneError> {
+    let key = |k: &str| format!("chains.{i}.{k}");
+    if let Some(v) = &common.velocities {
+        if v.len() != n {
+            return Err(SceneError::new(
+                key("velocities"),
+                format!(
+                    "lists {} velocities: the chain has {n} granules",
+                    v.len()
+                ),
+            ));
+        }
+    }
+    let ways = [
+        ("velocity", common.velocity != 0.0),
+        ("velocities", common.velocities.is_some()),
+        ("striker", common.striker.is_some()),
+    ];
+    let given: Vec<&str> = ways.iter().filter(|w| w.1).map(|w| w.0).collect();
+    if given.len() > 1 {
+        return Err(SceneError::new(
+            key(given[1]),
+            format!(
+                "give one of velocity, velocities and striker, not {}",
+                given.join(" and ")
+            ),
+        ));
+    }
+    if common.pulse.is_some() && common.force_table.is_some() {
+        return Err(SceneError::new(
+            key("force_table"),
+            "give either pulse or force_table, not both",
+        ));
+    }
+    match (
+        common.damping,
+        common.restitution,
+        common.restitution_speed,
+    ) {
+        (Some(_), Some(_), _) => {
+            return Err(SceneError::new(
+                key("restitution"),
+                "give either damping (the Hunt-Crossley alpha) or restitution with restitution_speed, not both",
+            ))
+        }
+        (_, Some(_), None) => {
+            return Err(SceneError::new(
+                key("restitution_speed"),
+                "is required with restitution (the impact speed the coefficient is quoted at)",
+            ))
+        }
+        (_, None, Some(_)) => {
+            return Err(SceneError::new(
+                key("restitution_speed"),
+                "applies only with restitution",
+            ))
+        }
+        _ => {}
+    }
+    if common.precompression.is_some_and(|f| f > 0.0) {
+        if scene.boundary.flexible().is_some() && !scene.is_response() {
+            return Err(SceneError::new(
+                key("precompression"),
+                "is built for a wall only so far (the modal static deflection is not yet): use boundary.kind = \"wall\"",
+            ));
+        }
+        if scene.is_response() {
+            return Err(SceneError::new(
+                key("precompression"),
+                "is not built for a response boundary (its convolution starts from a boundary at rest, not from a static deflection): use boundary.representation = \"modes\"",
+            ));
+        }
     }
     Ok(())
 }

@@ -49,6 +49,12 @@ pub enum Ty {
     /// cross-key rules (it depends on the boundary or the chain).
     Floats(Range),
     Ints(i64, i64),
+    /// An inline table of named numbers, every field required, each in its
+    /// range (`pulse = { amplitude, duration }`).
+    Record(&'static [(&'static str, Range)]),
+    /// A list of [x, y] pairs, x in the first range and increasing, y in the
+    /// second (`force_table = [[t, F], ...]`).
+    Pairs(Range, Range),
     /// A sub-table (`boundary`, `solver`, `output`) or the chain list.
     Table,
     Tables,
@@ -104,6 +110,13 @@ pub const ANY_COORDINATE: Range = Range {
     lo_open: false,
     hi: HUGE,
 };
+pub const RESTITUTION: Range = Range {
+    lo: 0.0,
+    lo_open: true,
+    hi: 1.0,
+};
+const STRIKER: &[(&str, Range)] = &[("mass", POSITIVE), ("velocity", NONNEGATIVE)];
+const PULSE: &[(&str, Range)] = &[("amplitude", ANY_COORDINATE), ("duration", POSITIVE)];
 
 impl Range {
     pub fn contains(&self, x: f64) -> bool {
@@ -352,6 +365,64 @@ pub const KEYS: &[Key] = &[
         .on(TOUCHED)
         .unit("m")
         .default("0"),
+    key(
+        C,
+        "velocities",
+        Ty::Floats(ANY_COORDINATE),
+        "initial velocity of every granule, granule 0 first, positive towards the boundary (instead of velocity)",
+    )
+    .unit("m/s")
+    .default("none"),
+    key(
+        C,
+        "striker",
+        Ty::Record(STRIKER),
+        "{ mass, velocity }: an extra granule in front of granule 0 (it becomes granule 0 of the tables), in Hertz contact with it at the chain's first contact constant, struck at velocity (instead of velocity)",
+    )
+    .unit("kg, m/s")
+    .default("none"),
+    key(
+        C,
+        "pulse",
+        Ty::Record(PULSE),
+        "{ amplitude, duration }: a half-sine force F = amplitude sin(pi t / duration), 0 <= t <= duration, on granule 0 towards the boundary",
+    )
+    .unit("N, s")
+    .default("none"),
+    key(
+        C,
+        "force_table",
+        Ty::Pairs(NONNEGATIVE, ANY_COORDINATE),
+        "[[t, F], ...]: a force on granule 0 towards the boundary, linear between the points (times increasing), 0 before the first and after the last",
+    )
+    .unit("s, N")
+    .default("none"),
+    key(
+        C,
+        "damping",
+        Ty::Float(NONNEGATIVE),
+        "Hunt-Crossley constant alpha of every contact of the chain, F = k d^(3/2) (1 + (3/2) alpha d'), F >= 0 (or give restitution)",
+    )
+    .unit("s/m")
+    .default("0 (elastic)"),
+    key(
+        C,
+        "restitution",
+        Ty::Float(RESTITUTION),
+        "coefficient of restitution e of the chain's contacts at restitution_speed, converted to the Hunt-Crossley alpha (docs/model.md)",
+    )
+    .default("1 (elastic)"),
+    key(C, "restitution_speed", Ty::Float(POSITIVE), "the impact speed that restitution is quoted at (required with restitution)")
+        .unit("m/s"),
+    key(
+        C,
+        "precompression",
+        Ty::Float(NONNEGATIVE),
+        "static force F0 pushing granule 0 towards the boundary: the run starts from the static equilibrium under it (overlaps (F0/k)^(2/3)), u measured from it",
+    )
+    .on(TOUCHED)
+    .unit("N")
+    .default("0"),
     key(
         C,
         "radius",
@@ -639,6 +710,61 @@ pub fn check_value(key: &str, k: &Key, v: &Value) -> Result<(), SceneError> {
             }
             Ok(())
         }
+        Ty::Record(fields) => {
+            let Some(t) = v.as_object() else {
+                return Err(wrong_type(key.into(), v, "a table of numbers"));
+            };
+            for name in t.keys() {
+                if !fields.iter().any(|(f, _)| f == name) {
+                    let names: Vec<&str> = fields.iter().map(|(f, _)| *f).collect();
+                    return Err(SceneError::new(
+                        format!("{key}.{name}"),
+                        format!("unknown field `{name}`, expected {}", join(&names)),
+                    )
+                    .with_allowed(names.join(", ")));
+                }
+            }
+            for (name, r) in fields {
+                match t.get(*name) {
+                    Some(x) => check_float(&format!("{key}.{name}"), x, r)?,
+                    None => {
+                        return Err(SceneError::new(
+                            format!("{key}.{name}"),
+                            format!("is required in {key}"),
+                        ))
+                    }
+                }
+            }
+            Ok(())
+        }
+        Ty::Pairs(rx, ry) => {
+            let Some(rows) = v.as_array() else {
+                return Err(wrong_type(key.into(), v, "a list of [x, y] pairs"));
+            };
+            if rows.is_empty() {
+                return Err(SceneError::new(key, "must list at least one [t, F] pair"));
+            }
+            let mut prev = f64::NEG_INFINITY;
+            for (i, row) in rows.iter().enumerate() {
+                let k = format!("{key}.{i}");
+                match row.as_array().map(|r| r.as_slice()) {
+                    Some([x, y]) => {
+                        check_float(&format!("{k}.0"), x, &rx)?;
+                        check_float(&format!("{k}.1"), y, &ry)?;
+                        let x = x.as_f64().expect("checked");
+                        if x <= prev {
+                            return Err(SceneError::new(
+                                format!("{k}.0"),
+                                "times must increase from one pair to the next",
+                            ));
+                        }
+                        prev = x;
+                    }
+                    _ => return Err(wrong_type(k, row, "a pair [x, y]")),
+                }
+            }
+            Ok(())
+        }
         Ty::Table => v
             .as_object()
             .map(|_| ())
@@ -841,6 +967,19 @@ pub fn reference_markdown() -> String {
                 Ty::Text => "string".into(),
                 Ty::Floats(r) => format!("list, each {}", r.describe()),
                 Ty::Ints(lo, hi) => format!("list of integers {lo}..{hi}"),
+                Ty::Record(fields) => format!(
+                    "{{ {} }}",
+                    fields
+                        .iter()
+                        .map(|(f, r)| format!("{f}: {}", r.describe()))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                ),
+                Ty::Pairs(rx, ry) => format!(
+                    "list of pairs [x, y], x {} (increasing), y {}",
+                    rx.describe(),
+                    ry.describe()
+                ),
                 Ty::Table => "table".into(),
                 Ty::Tables => "list of tables".into(),
             };

@@ -148,6 +148,7 @@ pub fn run(
         work: 0.0,
         power,
         wall_seconds: 0.0,
+        p_balance: balance_powers(model, &s),
     };
     let mut rec = Recorder::new(model, solver, observer.stream_rows());
     rec.record(model, &s);
@@ -173,6 +174,37 @@ pub fn resume(
     advance(model, solver, s, stepper, cp.book.clone(), rec, observer)
 }
 
+/// Whether the run keeps an energy balance beyond conservation (drives or
+/// damping): total + dissipated = E0 + work.
+fn has_balance(model: &Model) -> bool {
+    model.drives.is_some() || model.damping.is_some()
+}
+
+/// Drive power on the chains' first granules (all of it, and of the
+/// time-dependent part alone) and the dissipated power, at the state's time.
+fn balance_powers(model: &Model, s: &State) -> [f64; 3] {
+    let (mut p, mut p_dyn) = (0.0, 0.0);
+    if let Some(drives) = &model.drives {
+        for (c, d) in model.chains.iter().zip(drives) {
+            let v = s.v[c.offset];
+            let fd = d.dynamic(s.t);
+            p += (d.f0 + fd) * v;
+            p_dyn += fd * v;
+        }
+    }
+    [p, p_dyn, s.p_diss]
+}
+
+/// |E + D - W - E0|: the departure from the energy balance.
+#[inline]
+fn balance_deviation(s: &State, e: f64, e0: f64, balance: bool) -> f64 {
+    if balance {
+        (e + s.dissipated - s.work - e0).abs()
+    } else {
+        (e - e0).abs()
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn advance(
     model: &Model,
@@ -191,6 +223,10 @@ fn advance(
     let checkpoint_every = observer.checkpoint_every();
     let t_end = solver.t_end(model);
     let mut n = book.steps;
+    let balance = has_balance(model);
+    // a drive's work is known only as the run goes: its bound is on the
+    // estimate of `e_in_estimate`
+    let e_in = if balance { model.e_in_estimate() } else { e_in };
     let within = solver.max_energy_error * e_in * (1.0 - 1e-12);
     let done = |n: u64, s: &State| match solver.method {
         Method::Adaptive => s.t >= t_end,
@@ -219,7 +255,16 @@ fn advance(
         // certain, so the per-step check needs no division, whose latency
         // at the end of the step's dependency chain was ~10% of a step of a
         // short chain.
-        let dev = (e - book.e0).abs();
+        if balance {
+            // trapezoid sums: second order, like the schemes with a drive
+            // or damping (docs/model.md, Energy balance)
+            let p = balance_powers(model, &s);
+            s.work += 0.5 * h * (book.p_balance[0] + p[0]);
+            s.work_dynamic += 0.5 * h * (book.p_balance[1] + p[1]);
+            s.dissipated += 0.5 * h * (book.p_balance[2] + p[2]);
+            book.p_balance = p;
+        }
+        let dev = balance_deviation(&s, e, book.e0, balance);
         book.dev_max = book.dev_max.max(dev);
         if dev > within && dev / e_in > solver.max_energy_error {
             return Err(RunError::EnergyBound {
@@ -321,7 +366,17 @@ fn summarize(
     wall: f64,
 ) -> Map<String, Value> {
     let (e_in, e0, eb0, work, steps) = (model.e_in(), book.e0, book.eb0, book.work, book.steps);
-    let err_max = book.dev_max / e_in;
+    let balance = has_balance(model);
+    // E_in: the kinetic energy given at t = 0 plus the work of the
+    // time-dependent drive (a precompression's static force is apart)
+    let e_in = if balance { e_in + s.work_dynamic } else { e_in };
+    // a scene only precompressed: errors relative to its static energy
+    let e_norm = if e_in > 0.0 || !balance {
+        e_in
+    } else {
+        model.e_static
+    };
+    let err_max = book.dev_max / e_norm;
     let u = &model.scale;
     let eu = u.energy();
     let chains_end: Vec<f64> = (0..model.chains.len())
@@ -347,14 +402,29 @@ fn summarize(
     put("e_boundary_end", num(s.e_boundary * eu));
     put("e_chains_end", num(e_chains * eu));
     put("e_interface_end", num(e_iface * eu));
-    put("transmitted_fraction", num(s.e_boundary / e_in));
+    put(
+        "transmitted_fraction",
+        num(if model.e_static > 0.0 {
+            // the change of the boundary's energy from its static state
+            (s.e_boundary - eb0) / e_in
+        } else {
+            s.e_boundary / e_in
+        }),
+    );
     put("reflected_fraction", num(e_chains / e_in));
     put("interface_fraction", num(e_iface / e_in));
     put("energy_error", num(err_max));
     put(
         "energy_error_end",
-        num((s.total_energy() - e0).abs() / e_in),
+        num(balance_deviation(s, s.total_energy(), e0, balance) / e_norm),
     );
+    put("e_dissipated_end", num(s.dissipated * eu));
+    if balance {
+        put("work_drive", num(s.work * eu));
+        put("work_dynamic", num(s.work_dynamic * eu));
+        put("e_static", num(model.e_static * eu));
+        put("e_static_boundary", num(eb0 * eu));
+    }
     put(
         "flux_error",
         num(if is_modal {

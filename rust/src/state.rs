@@ -27,6 +27,14 @@ pub struct State {
     pub interface: Vec<f64>,
     /// Energy of the boundary at time t.
     pub e_boundary: f64,
+    /// Power dissipated by the damped contacts at time t (set by the
+    /// scheme; 0 without damping), and the run's integrals: energy
+    /// dissipated, work of the drive forces (all of it, and of its
+    /// time-dependent part alone). Kept by the run (`solve`).
+    pub p_diss: f64,
+    pub dissipated: f64,
+    pub work: f64,
+    pub work_dynamic: f64,
 }
 
 impl State {
@@ -37,7 +45,10 @@ impl State {
         let c = model.chains.len();
         let mut v = vec![0.0; g];
         for ch in &model.chains {
-            v[ch.offset] = ch.velocity;
+            match &ch.velocities {
+                None => v[ch.offset] = ch.velocity,
+                Some(vs) => v[ch.range()].copy_from_slice(vs),
+            }
         }
         State {
             t: 0.0,
@@ -52,6 +63,10 @@ impl State {
             potential: vec![0.0; c],
             interface: vec![0.0; c],
             e_boundary: 0.0,
+            p_diss: 0.0,
+            dissipated: 0.0,
+            work: 0.0,
+            work_dynamic: 0.0,
         }
     }
 

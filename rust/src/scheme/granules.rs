@@ -92,6 +92,11 @@ pub struct Granules {
     f_last: Vec<f64>,
     /// Per chain: its last granule, boundary contact constant and gap.
     ends: Vec<(usize, f64, f64)>,
+    /// Drive forces on the chains' first granules, per block (0 elsewhere),
+    /// added to their left force where it is cut; only when the model has
+    /// drives (`set_drive`), so an undriven pass is the same expression.
+    ext: Vec<f64x4>,
+    driven: bool,
 }
 
 #[inline(always)]
@@ -166,6 +171,18 @@ impl Granules {
                 b
             },
             f_last: vec![0.0; model.chains.len()],
+            ext: vec![f64x4::ZERO; nb],
+            driven: model.drives.is_some(),
+        }
+    }
+
+    /// The drive forces (per chain, on its first granule) that the next
+    /// pass's accelerations include.
+    pub fn set_drive(&mut self, f: &[f64]) {
+        for (&g, &fc) in self.first.iter().zip(f) {
+            let mut lanes = self.ext[g / LANES].to_array();
+            lanes[g % LANES] = fc;
+            self.ext[g / LANES] = f64x4::from(lanes);
         }
     }
 
@@ -230,6 +247,7 @@ impl Granules {
             &self.inv_m[..nb],
             &self.has_left[..nb],
         );
+        let (ext, driven) = (&self.ext[..nb], self.driven);
         // 1 sqrt, 5 flops: d = u_g - u_g+1 - gap, F = k d sqrt(d) on d >= 0
         let contact =
             |b: usize, uc: f64x4, un: f64x4, f: &mut [[f64; LANES]], d: &mut [[f64; LANES]]| {
@@ -255,6 +273,9 @@ impl Granules {
                 let mut left = from_left(f_prev, fc);
                 if edge {
                     left &= has_left[b];
+                    if driven {
+                        left += ext[b];
+                    }
                 }
                 f_prev = fc;
                 (left - fc) * inv_m[b]
@@ -318,6 +339,7 @@ impl Granules {
             &self.has_left[..nb],
             &self.interior[..nb],
         );
+        let (ext, driven) = (&self.ext[..nb], self.driven);
         let mut f_prev = f64x4::ZERO;
         // 7 flops; adds the block's kinetic (x2) and potential (x5/2)
         // energy per lane to `acc`. `edge`: the block holds a chain's first
@@ -327,6 +349,9 @@ impl Granules {
             let mut left = from_left(f_prev, fc);
             if edge {
                 left &= has_left[b];
+                if driven {
+                    left += ext[b];
+                }
             }
             f_prev = fc;
             let ab = (left - fc) * inv_m[b];

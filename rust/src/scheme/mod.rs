@@ -31,6 +31,10 @@ pub struct Scheme {
     /// Time is t0 + n h: exact multiples rather than a running sum.
     t0: f64,
     n: u64,
+    /// Contact damping on top of the elastic passes, when the model has it.
+    damping: Option<crate::dissipation::Damping>,
+    /// Drive forces of the chains at the current stage boundary (scratch).
+    ext: Vec<f64>,
 }
 
 // One scheme per run, built once and never moved in the step loop: the
@@ -87,6 +91,8 @@ impl Scheme {
             h,
             t0: 0.0,
             n: 0,
+            damping: crate::dissipation::Damping::new(model),
+            ext: vec![0.0; model.chains.len()],
         })
     }
 
@@ -108,8 +114,26 @@ impl Scheme {
             Kind::Response(r) => r.init(model, s),
             Kind::Verlet(_) => {}
         }
+        self.drive_at(model, s.t);
+        if let Some(d) = &mut self.damping {
+            d.open(model, s, 0.0, &self.ext);
+            d.apply(s);
+        }
         self.chains.finish(s, 0.0);
+        if let Some(d) = &self.damping {
+            d.finish(model, s);
+        }
         self.start_at(s.t);
+    }
+
+    /// The drive forces at time t, for the next pass (nothing when the
+    /// model has no drive).
+    #[inline]
+    fn drive_at(&mut self, model: &Model, t: f64) {
+        if model.drives.is_some() {
+            model.drive_forces(t, &mut self.ext);
+            self.chains.set_drive(&self.ext);
+        }
     }
 
     pub fn step(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
@@ -120,22 +144,42 @@ impl Scheme {
             Kind::Verlet(f) => f.len(),
         };
         let mut prev = None;
+        // stage boundaries in time, for the drive forces
+        let mut t_stage = s.t;
+        let extra = self.damping.is_some() || model.drives.is_some();
         for stage in 0..stages {
             let tau = match &self.kind {
                 Kind::Verlet(f) => f[stage] * h,
                 Kind::Splitting(sp) => sp.tau(stage),
                 Kind::Iterative(_) | Kind::Response(_) => h,
             };
+            if extra {
+                self.drive_at(model, t_stage);
+                if let Some(d) = &mut self.damping {
+                    d.open(model, s, tau, &self.ext);
+                }
+            }
             self.chains.stage(s, prev, tau, stage + 1 == stages);
             match &mut self.kind {
                 Kind::Verlet(_) => self.chains.rigid_contacts(s),
                 kind => boundary_contacts(kind, model, s, stage)?,
             }
+            if let Some(d) = &self.damping {
+                d.apply(s);
+            }
             prev = Some(tau);
+            t_stage += tau;
+        }
+        let t_new = self.t0 + (self.n + 1) as f64 * h;
+        if extra {
+            self.drive_at(model, t_new);
         }
         self.chains.finish(s, prev.unwrap_or(0.0));
+        if let Some(d) = &self.damping {
+            d.finish(model, s);
+        }
         self.n += 1;
-        s.t = self.t0 + self.n as f64 * h;
+        s.t = t_new;
         Ok(())
     }
 
