@@ -36,8 +36,14 @@ pub fn hc_restitution(x: f64) -> f64 {
     // flight at the exit speed once the force has vanished
     for _ in 0..5_000_000 {
         let k1 = (p, rhs(y, p));
-        let k2 = (p + 0.5 * h * k1.1, rhs(y + 0.5 * h * k1.0, p + 0.5 * h * k1.1));
-        let k3 = (p + 0.5 * h * k2.1, rhs(y + 0.5 * h * k2.0, p + 0.5 * h * k2.1));
+        let k2 = (
+            p + 0.5 * h * k1.1,
+            rhs(y + 0.5 * h * k1.0, p + 0.5 * h * k1.1),
+        );
+        let k3 = (
+            p + 0.5 * h * k2.1,
+            rhs(y + 0.5 * h * k2.0, p + 0.5 * h * k2.1),
+        );
         let k4 = (p + h * k3.1, rhs(y + h * k3.0, p + h * k3.1));
         let yn = y + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
         let pn = p + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);

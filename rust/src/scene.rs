@@ -929,10 +929,7 @@ fn validate_excitation(
         if v.len() != n {
             return Err(SceneError::new(
                 key("velocities"),
-                format!(
-                    "lists {} velocities: the chain has {n} granules",
-                    v.len()
-                ),
+                format!("lists {} velocities: the chain has {n} granules", v.len()),
             ));
         }
     }
