@@ -269,6 +269,17 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         .map(|(i, c)| chain_params(c, i, scene))
         .collect::<Result<_, _>>()?;
     let s = scale_of(scene, &raw);
+    if scene.max_velocity() == 0.0 {
+        // excited by a drive, velocities or a precompression alone: their
+        // speed must set a usable unit scale (an impact velocity always did)
+        let ok = |x: f64| x.is_finite() && x > 0.0;
+        if !(ok(s.time) && ok(s.length) && ok(s.velocity())) {
+            return Err(SceneError::new(
+                "chains.0.velocity",
+                "the scene's excitation (velocities, striker, pulse, force_table or precompression) is too weak or too strong to set the unit scale",
+            ));
+        }
+    }
     let (lu, vu, ku) = (s.length, s.velocity(), s.hertz());
 
     let mut chains = Vec::new();
@@ -388,7 +399,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
             if l == Load::Disk {
                 patch = match b.patch_radius {
                     Some(a) => a / lu,
-                    None => default_patch_radius(&raw, &scaled, &chains, lu)?,
+                    None => default_patch_radius(&raw, &scaled, &chains, lu, vu)?,
                 };
                 if !b.is_unbounded() {
                     check_patch_inside(&contacts, &size, patch)?;
@@ -658,11 +669,11 @@ fn default_patch_radius(
     scaled: &[ChainParams],
     chains: &[ChainModel],
     lu: f64,
+    vu: f64,
 ) -> Result<f64, SceneError> {
-    let (i, _) = chains
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.velocity.total_cmp(&b.1.velocity))
+    let speed = |i: usize| chains[i].velocity.max(chain_speed(&raw[i]) / vu);
+    let i = (0..chains.len())
+        .max_by(|&a, &b| speed(a).total_cmp(&speed(b)))
         .expect("at least one chain");
     let r = raw[i].radius_last.ok_or_else(|| {
         SceneError::new(
@@ -671,7 +682,7 @@ fn default_patch_radius(
         )
     })? / lu;
     let c = &scaled[i];
-    let d = peak_overlap(*c.masses.last().unwrap(), chains[i].velocity, c.k_b);
+    let d = peak_overlap(*c.masses.last().unwrap(), speed(i), c.k_b);
     Ok((r * d).sqrt())
 }
 
