@@ -110,9 +110,11 @@ pub const ANY_COORDINATE: Range = Range {
     lo_open: false,
     hi: HUGE,
 };
+/// Hunt-Crossley is a law for moderate dissipation; below e ~ 0.1 an
+/// impact barely ends (the conversion's impact takes ever longer).
 pub const RESTITUTION: Range = Range {
-    lo: 0.0,
-    lo_open: true,
+    lo: 0.1,
+    lo_open: false,
     hi: 1.0,
 };
 const STRIKER: &[(&str, Range)] = &[("mass", POSITIVE), ("velocity", NONNEGATIVE)];
