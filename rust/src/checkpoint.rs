@@ -46,6 +46,13 @@ pub enum StepperHeader {
         h_min: f64,
         h_max: f64,
     },
+    /// The graded event mesh: the last step's length and the counts; its
+    /// per-contact state (closed, onset, relative acceleration) follows the
+    /// stored pair among the arrays.
+    Graded {
+        prev: f64,
+        counts: (u64, u64, u64, u64),
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -156,6 +163,19 @@ impl Checkpoint {
                     t0,
                     n,
                     stats: (st.iterations, st.iterations_max, st.residual_max),
+                }
+            }
+            Stepper::Graded(g) => {
+                let (q, v) = g.scheme().stored();
+                let (closed, onset, arel) = g.contact_arrays();
+                names.extend(
+                    ["scheme_q", "scheme_v", "closed", "onset", "arel"].map(String::from),
+                );
+                arrays.extend([q, v, closed, onset, arel]);
+                let st = g.stats;
+                StepperHeader::Graded {
+                    prev: g.prev(),
+                    counts: (st.steps, st.events, st.landings, st.discarded),
                 }
             }
             Stepper::Adaptive(a) => {
@@ -296,6 +316,14 @@ impl Checkpoint {
             ) => a
                 .restore(q, v, (*level, *accepted, *rejected, *h_min, *h_max))
                 .map_err(corrupt),
+            (Stepper::Graded(g), StepperHeader::Graded { prev, counts }) => {
+                let extra = self
+                    .arrays
+                    .get(12..15)
+                    .ok_or_else(|| corrupt("truncated data"))?;
+                g.restore(q, v, (&extra[0], &extra[1], &extra[2]), *prev, *counts)
+                    .map_err(corrupt)
+            }
             _ => Err(corrupt("written by another method")),
         }
     }

@@ -30,6 +30,10 @@ pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
         // a few ladder levels of splitting4 are live in a run, each with its
         // own modal pair, plus the physical snapshots the controller keeps
         Method::Adaptive => 8.0 * (3.0 * 7.0 + nc + 4.0) * F64 + 6.0 * F64,
+        // one set of stage coefficients (rebuilt for each step length) and
+        // the pair saved at the start of a trial step
+        Method::Graded4 => (5.0 * 7.0 + nc + 6.0) * F64,
+        Method::Graded6 => (7.0 * 7.0 + nc + 6.0) * F64,
     };
     set_bytes + n * per_mode
 }

@@ -80,6 +80,11 @@ pub enum Method {
     Splitting,
     Splitting4,
     Adaptive,
+    /// Suzuki's 5-stage 4th-order composition on the graded event mesh
+    /// (`scheme::graded`).
+    Graded4,
+    /// Yoshida's 7-stage 6th-order composition on the graded event mesh.
+    Graded6,
 }
 
 impl Method {
@@ -89,7 +94,14 @@ impl Method {
             Method::Splitting => "splitting",
             Method::Splitting4 => "splitting4",
             Method::Adaptive => "adaptive",
+            Method::Graded4 => "graded4",
+            Method::Graded6 => "graded6",
         }
+    }
+
+    /// Steps of varying length on the graded event mesh (`scheme::graded`).
+    pub fn is_graded(self) -> bool {
+        matches!(self, Method::Graded4 | Method::Graded6)
     }
 }
 
@@ -910,6 +922,13 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
     let s = &scene.solver;
     let method = scene.method();
     if let Some(m) = s.method {
+        if scene.is_response() && m.is_graded() {
+            return Err(SceneError::new(
+                "solver.method",
+                format!("= \"{}\": the graded event mesh takes steps of every length, and a response boundary's kernel exists only at one uniform step; use boundary.representation = \"modes\" with this method, or leave solver.method out (a response boundary is stepped by the iterative scheme)", m.name()),
+            )
+            .with_allowed("\"iterative\""));
+        }
         if scene.is_response() && m != Method::Iterative {
             return Err(SceneError::new(
                 "solver.method",
@@ -955,8 +974,13 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
     only(
         "mollify",
         s.mollify.is_some(),
-        &[Method::Splitting, Method::Splitting4],
-        "the splitting methods",
+        &[
+            Method::Splitting,
+            Method::Splitting4,
+            Method::Graded4,
+            Method::Graded6,
+        ],
+        "the splitting and graded methods",
     )?;
     if s.accuracy.is_some() && s.method.is_some() {
         // what a preset chooses: the step (the tolerance for adaptive) and,

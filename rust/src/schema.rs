@@ -200,7 +200,14 @@ use Section::{Boundary as B, Chain as C, Output as O, Solver as S, Top as T};
 
 pub const BOUNDARY_KINDS: &[&str] = &["membrane", "plate", "string", "wall", "free"];
 pub const CHAIN_KINDS: &[&str] = &["dimer", "homogeneous", "custom"];
-pub const METHODS: &[&str] = &["iterative", "splitting", "splitting4", "adaptive"];
+pub const METHODS: &[&str] = &[
+    "iterative",
+    "splitting",
+    "splitting4",
+    "adaptive",
+    "graded4",
+    "graded6",
+];
 
 /// Every key of a scene.
 pub const KEYS: &[Key] = &[
@@ -400,7 +407,7 @@ pub const KEYS: &[Key] = &[
     )
     .default("\"balanced\""),
     key(S, "method", Ty::Str(METHODS), "the integration scheme (docs/numerics.md)").default("the preset's"),
-    key(S, "dt", Ty::Float(POSITIVE), "time step (adaptive: the largest step)").unit("s").default("the preset's"),
+    key(S, "dt", Ty::Float(POSITIVE), "time step (adaptive: the largest step; graded4/graded6: the nominal step, shortened near contact events)").unit("s").default("the preset's"),
     key(S, "tolerance", Ty::Float(TOLERANCE), "local error tolerance of the adaptive method").default("1e-8 (reference preset: 1e-10)"),
     key(
         S,
@@ -414,7 +421,7 @@ pub const KEYS: &[Key] = &[
         S,
         "mollify",
         Ty::Bool,
-        "filter modes with omega dt ~ pi out of the contact coupling (splitting methods: no impulse-method resonance)",
+        "filter modes with omega dt ~ pi out of the contact coupling (splitting and graded methods, dt the nominal step: no impulse-method resonance)",
     )
     .default("true"),
     key(S, "max_energy_error", Ty::Float(POSITIVE), "a run whose relative energy error exceeds this stops with an error").default("0.1"),

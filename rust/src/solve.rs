@@ -14,6 +14,7 @@ use crate::model::{BoundaryModel, Model};
 use crate::record::{Recorder, Table};
 use crate::scene::Method;
 use crate::scheme::adaptive::Adaptive;
+use crate::scheme::graded::Graded;
 use crate::scheme::Scheme;
 use crate::solver::Solver;
 use crate::state::State;
@@ -95,6 +96,8 @@ fn non_finite(model: &Model, s: &State, stepper: &Stepper) -> String {
 pub(crate) enum Stepper {
     Fixed(Scheme),
     Adaptive(Box<Adaptive>),
+    /// The graded event mesh (`graded4`, `graded6`).
+    Graded(Box<Graded>),
 }
 
 impl Stepper {
@@ -103,6 +106,10 @@ impl Stepper {
             let mut a = Adaptive::new(model, solver, s);
             a.init(model, s)?;
             Stepper::Adaptive(Box::new(a))
+        } else if solver.method.is_graded() {
+            let mut g = Graded::new(model, solver, s)?;
+            g.init(model, s);
+            Stepper::Graded(Box::new(g))
         } else {
             let mut sc = Scheme::new(model, solver, solver.method, solver.dt)?;
             sc.init(model, s);
@@ -113,6 +120,7 @@ impl Stepper {
         match self {
             Stepper::Fixed(sc) => sc.modal_displacement(s, q),
             Stepper::Adaptive(a) => a.modal_displacement(s, q),
+            Stepper::Graded(g) => g.scheme().modal_displacement(s, q),
         }
     }
     fn non_finite_mode(&self) -> Option<usize> {
@@ -124,6 +132,7 @@ impl Stepper {
                 .iter()
                 .zip(&a.modes().v)
                 .position(|(x, y)| !(x.is_finite() && y.is_finite())),
+            Stepper::Graded(g) => g.scheme().non_finite_mode(),
         }
     }
 }
@@ -193,7 +202,7 @@ fn advance(
     let mut n = book.steps;
     let within = solver.max_energy_error * e_in * (1.0 - 1e-12);
     let done = |n: u64, s: &State| match solver.method {
-        Method::Adaptive => s.t >= t_end,
+        Method::Adaptive | Method::Graded4 | Method::Graded6 => s.t >= t_end,
         _ => n == solver.steps,
     };
     let mut last = done(n, &s);
@@ -202,6 +211,7 @@ fn advance(
         match &mut stepper {
             Stepper::Fixed(sc) => sc.step(model, &mut s)?,
             Stepper::Adaptive(a) => a.step(model, &mut s, t_end)?,
+            Stepper::Graded(g) => g.step(model, &mut s, t_end)?,
         }
         n += 1;
         let h = s.t - t_prev;
@@ -280,6 +290,18 @@ fn advance(
             stats.insert("dt_max".into(), json!(a.h_max * tu));
             stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
             stats.insert("tolerance".into(), json!(solver.tolerance));
+        }
+        Stepper::Graded(g) => {
+            let st = g.stats;
+            // the steps a uniform run at the nominal step would take
+            let nominal = (s.t / solver.dt - 1e-9).ceil().max(1.0) as u64;
+            stats.insert("events".into(), json!(st.events));
+            stats.insert("landings".into(), json!(st.landings));
+            stats.insert(
+                "extra_steps".into(),
+                json!(st.steps.saturating_sub(nominal)),
+            );
+            stats.insert("discarded_steps".into(), json!(st.discarded));
         }
         Stepper::Fixed(sc) => {
             let st = sc.stats();

@@ -116,15 +116,18 @@ impl Solver {
                 .max_iterations
                 .map_or(DEFAULT_MAX_ITERATIONS, |m| m as u32),
             mollify: sv.mollify.unwrap_or(true)
-                && matches!(method, Method::Splitting | Method::Splitting4),
+                && matches!(
+                    method,
+                    Method::Splitting | Method::Splitting4 | Method::Graded4 | Method::Graded6
+                ),
             max_energy_error: sv.max_energy_error.unwrap_or(DEFAULT_MAX_ENERGY_ERROR),
         })
     }
 
     /// Where the run ends: steps * dt for fixed steps (>= t_end), t_end for
-    /// adaptive.
+    /// adaptive and the graded methods (whose steps vary).
     pub fn t_end(&self, model: &Model) -> f64 {
-        if self.method == Method::Adaptive {
+        if self.method == Method::Adaptive || self.method.is_graded() {
             model.t_end
         } else {
             self.steps as f64 * self.dt

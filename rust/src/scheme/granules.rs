@@ -174,15 +174,30 @@ impl Granules {
     /// kick and drift, then the inter-granule contacts at the new positions
     /// (with their overlaps when `last`: earlier stages' are never seen).
     pub fn stage(&mut self, s: &mut State, prev: Option<f64>, tau: f64, last: bool) {
-        match (prev, last, self.gaps) {
-            (None, false, false) => self.stage_pass::<false, false, false>(s, 0.0, tau),
-            (None, false, true) => self.stage_pass::<false, false, true>(s, 0.0, tau),
-            (None, true, false) => self.stage_pass::<false, true, false>(s, 0.0, tau),
-            (None, true, true) => self.stage_pass::<false, true, true>(s, 0.0, tau),
-            (Some(p), false, false) => self.stage_pass::<true, false, false>(s, p, tau),
-            (Some(p), false, true) => self.stage_pass::<true, false, true>(s, p, tau),
-            (Some(p), true, false) => self.stage_pass::<true, true, false>(s, p, tau),
-            (Some(p), true, true) => self.stage_pass::<true, true, true>(s, p, tau),
+        let (hc, hh) = (0.5 * prev.unwrap_or(0.0), 0.5 * tau);
+        self.pass(s, prev.is_some(), hc, hh, tau, last);
+    }
+
+    /// A pass of a drift-kick-drift composition: the kick `kick` (None for
+    /// the step's first pass, which only drifts) with the state's forces,
+    /// then the drift, then the contacts at the new positions. The step
+    /// ends with `finish(s, 0.0)`: no kick is left pending.
+    pub fn kick_drift(&mut self, s: &mut State, kick: Option<f64>, drift: f64, last: bool) {
+        self.pass(s, kick.is_some(), kick.unwrap_or(0.0), 0.0, drift, last);
+    }
+
+    /// The closing kick `hc` (with the forces in the state, when `close`),
+    /// the opening kick `hh` (with the same accelerations) and the drift.
+    fn pass(&mut self, s: &mut State, close: bool, hc: f64, hh: f64, tau: f64, last: bool) {
+        match (close, last, self.gaps) {
+            (false, false, false) => self.stage_pass::<false, false, false>(s, hc, hh, tau),
+            (false, false, true) => self.stage_pass::<false, false, true>(s, hc, hh, tau),
+            (false, true, false) => self.stage_pass::<false, true, false>(s, hc, hh, tau),
+            (false, true, true) => self.stage_pass::<false, true, true>(s, hc, hh, tau),
+            (true, false, false) => self.stage_pass::<true, false, false>(s, hc, hh, tau),
+            (true, false, true) => self.stage_pass::<true, false, true>(s, hc, hh, tau),
+            (true, true, false) => self.stage_pass::<true, true, false>(s, hc, hh, tau),
+            (true, true, true) => self.stage_pass::<true, true, true>(s, hc, hh, tau),
         }
     }
 
@@ -191,9 +206,9 @@ impl Granules {
         // a zero step: v + 0 a = v and u + 0 v = u for finite values, and
         // the first stage reads the state's accelerations, so nothing moves
         if self.gaps {
-            self.stage_pass::<false, true, true>(s, 0.0, 0.0)
+            self.stage_pass::<false, true, true>(s, 0.0, 0.0, 0.0)
         } else {
-            self.stage_pass::<false, true, false>(s, 0.0, 0.0)
+            self.stage_pass::<false, true, false>(s, 0.0, 0.0, 0.0)
         }
     }
 
@@ -203,13 +218,14 @@ impl Granules {
     fn stage_pass<const CLOSE: bool, const D: bool, const GAP: bool>(
         &mut self,
         s: &mut State,
-        prev: f64,
+        hc: f64,
+        hh: f64,
         tau: f64,
     ) {
         for (fl, &g) in self.f_last.iter_mut().zip(&self.last) {
             *fl = s.f[g];
         }
-        let (hc, hh) = (f64x4::splat(0.5 * prev), f64x4::splat(0.5 * tau));
+        let (hc, hh) = (f64x4::splat(hc), f64x4::splat(hh));
         let tau = f64x4::splat(tau);
         let nb = self.k.len();
         let (u, _) = s.u.as_chunks_mut::<LANES>();

@@ -10,6 +10,7 @@
 //! controller, checkpoints).
 
 pub mod adaptive;
+pub mod graded;
 pub mod granules;
 pub mod iterative;
 pub mod response;
@@ -24,6 +25,9 @@ use crate::state::{ModalState, State};
 
 pub struct Scheme {
     kind: Kind,
+    /// Drift-kick-drift composition: (drifts, kicks) as fractions of a step
+    /// (`graded6`); None: the fused kick-drift-kick stages.
+    dkd: Option<(Vec<f64>, Vec<f64>)>,
     /// The chains' fused passes (`granules`).
     chains: granules::Granules,
     /// The step this scheme's coefficients were built for.
@@ -60,19 +64,25 @@ impl Scheme {
     pub fn new(model: &Model, solver: &Solver, method: Method, h: f64) -> Result<Scheme, RunError> {
         let fractions: Vec<f64> = match method {
             Method::Splitting4 | Method::Adaptive => splitting::yoshida().to_vec(),
+            Method::Graded4 => splitting::suzuki5().to_vec(),
+            Method::Graded6 => splitting::yoshida6().to_vec(),
             _ => splitting::STRANG.to_vec(),
         };
+        // Yoshida's 6th-order weights reach 0.16 h before and after the step
+        // in the cumulative times of their stages; as drift-kick-drift every
+        // kick lies inside the step, so a step landed on a contact event
+        // never evaluates a force on the event's far side.
+        let dkd = (method == Method::Graded6).then(|| splitting::dkd(&fractions));
         let kind = match (&model.boundary, method) {
             (BoundaryModel::Modal(set), Method::Iterative) => {
                 Kind::Iterative(iterative::Iterative::new(model, solver, set, h))
             }
-            (BoundaryModel::Modal(set), _) => Kind::Splitting(splitting::Splitting::new(
-                model,
-                set,
-                &fractions,
-                h,
-                solver.mollify,
-            )),
+            (BoundaryModel::Modal(set), _) => Kind::Splitting(match &dkd {
+                Some(ab) => splitting::Splitting::new_dkd(model, set, ab, h, solver.mollify),
+                None => {
+                    splitting::Splitting::new(model, set, &fractions, h, solver.mollify)
+                }
+            }),
             (BoundaryModel::Response(b), _) => Kind::Response(Box::new(
                 // the kernel's parameters were checked when the scene compiled
                 response::Response::new(model, solver, b, h).map_err(|e| RunError::Internal {
@@ -83,6 +93,7 @@ impl Scheme {
         };
         Ok(Scheme {
             kind,
+            dkd,
             chains: granules::Granules::new(model),
             h,
             t0: 0.0,
@@ -114,6 +125,54 @@ impl Scheme {
 
     pub fn step(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
         let h = self.h;
+        self.stages_of(model, s, h)?;
+        self.n += 1;
+        s.t = self.t0 + self.n as f64 * h;
+        Ok(())
+    }
+
+    /// One step of length `h` after one of `prev`, leaving the clock and
+    /// the state's time to the caller (the graded schemes' steps vary).
+    pub fn step_of(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        h: f64,
+        prev: f64,
+    ) -> Result<(), RunError> {
+        if let Kind::Splitting(sp) = &mut self.kind {
+            sp.retime(h, prev);
+        }
+        self.stages_of(model, s, h)
+    }
+
+    /// The scheme's own modal pair, in place (the graded schemes' trial
+    /// steps start again from a saved one).
+    pub fn pair_mut(&mut self) -> Option<(&mut Vec<f64>, &mut Vec<f64>)> {
+        match &mut self.kind {
+            Kind::Splitting(sp) => Some(sp.pair_mut()),
+            _ => None,
+        }
+    }
+
+    fn stages_of(&mut self, model: &Model, s: &mut State, h: f64) -> Result<(), RunError> {
+        if let Some((drifts, kicks)) = &self.dkd {
+            let passes = drifts.len();
+            for pass in 0..passes {
+                let kick = pass.checked_sub(1).map(|i| kicks[i] * h);
+                let drift = match &self.kind {
+                    Kind::Splitting(sp) => sp.tau(pass),
+                    _ => drifts[pass] * h,
+                };
+                self.chains.kick_drift(s, kick, drift, pass + 1 == passes);
+                match &mut self.kind {
+                    Kind::Verlet(_) => self.chains.rigid_contacts(s),
+                    kind => boundary_contacts(kind, model, s, pass)?,
+                }
+            }
+            self.chains.finish(s, 0.0);
+            return Ok(());
+        }
         let stages = match &self.kind {
             Kind::Iterative(_) | Kind::Response(_) => 1,
             Kind::Splitting(sp) => sp.stages(),
@@ -134,8 +193,6 @@ impl Scheme {
             prev = Some(tau);
         }
         self.chains.finish(s, prev.unwrap_or(0.0));
-        self.n += 1;
-        s.t = self.t0 + self.n as f64 * h;
         Ok(())
     }
 

@@ -26,6 +26,41 @@ pub fn yoshida() -> [f64; 3] {
     [w1, 1.0 - 2.0 * w1, w1]
 }
 
+/// A composition of Strang stages of weights g as drift-kick-drift:
+/// drifts g0/2, (g0 + g1)/2, ..., g_last/2 around kicks g0, g1, ...
+pub fn dkd(g: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = g.len();
+    let drifts = (0..=n)
+        .map(|i| match i {
+            0 => 0.5 * g[0],
+            i if i == n => 0.5 * g[n - 1],
+            i => 0.5 * (g[i - 1] + g[i]),
+        })
+        .collect();
+    (drifts, g.to_vec())
+}
+
+/// Suzuki's 5-stage 4th-order composition S(p) S(p) S(1 - 4p) S(p) S(p),
+/// p = 1/(4 - 4^(1/3)) (Suzuki, Phys. Lett. A 146 (1990) 319): two more
+/// stages than the triple jump and an error constant ~60x smaller, its
+/// stages all shorter than a step.
+pub fn suzuki5() -> [f64; 5] {
+    let p = 1.0 / (4.0 - 4f64.powf(1.0 / 3.0));
+    [p, p, 1.0 - 4.0 * p, p, p]
+}
+
+/// Yoshida's 7-stage 6th-order composition, his solution A (Phys. Lett. A
+/// 150 (1990) 262, table 1), symmetric about w0 = 1 - 2 (w1 + w2 + w3).
+pub fn yoshida6() -> [f64; 7] {
+    let (w1, w2, w3) = (
+        -1.177_679_984_178_871,
+        0.235_573_213_359_358_1,
+        0.784_513_610_477_557_3,
+    );
+    let w0 = 1.0 - 2.0 * (w1 + w2 + w3);
+    [w3, w2, w1, w0, w1, w2, w3]
+}
+
 /// Weight of mode k in the contact coupling of the mollified splitting:
 /// exp(-(w h / 2)^8) - 1 to O((w h)^8) (so `splitting4` keeps its order) for
 /// resolved modes, and zero long before w h reaches pi, where the explicit
@@ -55,6 +90,10 @@ struct Block {
 /// is (tau_previous/2 + tau/2) / M).
 struct Stage {
     tau: f64,
+    /// The kick pending after the stage's pass is (pending/2M) f: the
+    /// stage's tau in a kick-drift-kick composition, 0 in a drift-kick-drift
+    /// one (which ends on a drift).
+    pending: f64,
     blocks: Vec<Block>,
 }
 
@@ -75,6 +114,15 @@ pub struct Splitting {
     f_old: Vec<f64>,
     acc_w: Vec<f64>,
     acc_s: Vec<f64>,
+    /// What `retime` needs: the modes' frequencies and masses, the stage
+    /// fractions, and the (step, previous step) the stages were built for.
+    omega: Vec<f64>,
+    mass: Vec<f64>,
+    fractions: Vec<f64>,
+    timed: (f64, f64),
+    /// Drift-kick-drift: the kicks' fractions (`fractions` then holds the
+    /// drifts, one more).
+    dkd_kicks: Option<Vec<f64>>,
 }
 
 impl Splitting {
@@ -156,7 +204,11 @@ impl Splitting {
                         }
                     })
                     .collect();
-                Stage { tau, blocks }
+                Stage {
+                    tau,
+                    pending: tau,
+                    blocks,
+                }
             })
             .collect();
         let nb = half_m.len() / LANES;
@@ -183,6 +235,79 @@ impl Splitting {
             f_old: vec![0.0; nc],
             acc_w: vec![0.0; nc],
             acc_s: vec![0.0; nc],
+            omega: set.omega.clone(),
+            mass: set.mass.clone(),
+            fractions: fractions.to_vec(),
+            timed: (h, h),
+            dkd_kicks: None,
+        }
+    }
+
+    /// The drift-kick-drift composition (drifts, kicks) of `dkd`: a pass per
+    /// drift, each opened by the kick before it (none before the first).
+    pub fn new_dkd(
+        model: &Model,
+        set: &ModalSet,
+        (drifts, kicks): &(Vec<f64>, Vec<f64>),
+        h: f64,
+        mollify: bool,
+    ) -> Self {
+        let mut sp = Splitting::new(model, set, drifts, h, mollify);
+        sp.dkd_kicks = Some(kicks.clone());
+        sp.timed = (f64::NAN, f64::NAN);
+        sp.retime(h, h);
+        sp
+    }
+
+    /// Rebuild the stages for a step of `h` after one of `prev` (the graded
+    /// schemes' steps vary): the first stage's fused kick closes the
+    /// previous step's last stage, so it depends on both. The same
+    /// expressions as `new`, written into the stages in place (no
+    /// allocation); a no-op when the stages already hold (h, prev).
+    pub fn retime(&mut self, h: f64, prev: f64) {
+        if self.timed == (h, prev) {
+            return;
+        }
+        self.timed = (h, prev);
+        let ns = self.fractions.len();
+        let n = self.omega.len();
+        for i in 0..ns {
+            let tau = self.fractions[i] * h;
+            // the fused kick's length: half the stages either side of it, or
+            // the drift-kick-drift kick before this drift
+            let kick_len = match &self.dkd_kicks {
+                Some(k) => i.checked_sub(1).map_or(0.0, |i| k[i] * h),
+                None if i == 0 => 0.5 * (self.fractions[ns - 1] * prev + tau),
+                None => 0.5 * (self.fractions[i - 1] * h + tau),
+            };
+            let stage = &mut self.stages[i];
+            stage.tau = tau;
+            stage.pending = if self.dkd_kicks.is_some() { 0.0 } else { tau };
+            for (b, blk) in stage.blocks.iter_mut().enumerate() {
+                let mut c = [1.0; LANES];
+                let mut sw = [0.0; LANES];
+                let mut nws = [-0.0; LANES];
+                let mut kick = [0.0; LANES];
+                for l in 0..LANES {
+                    let k = b * LANES + l;
+                    if k >= n {
+                        break;
+                    }
+                    let w = self.omega[k];
+                    c[l] = (w * tau).cos();
+                    sw[l] = if (w * tau).abs() < 1e-8 {
+                        tau
+                    } else {
+                        (w * tau).sin() / w
+                    };
+                    nws[l] = -(w * (w * tau).sin());
+                    kick[l] = kick_len / self.mass[k];
+                }
+                blk.c = f64x4::from(c);
+                blk.sw = f64x4::from(sw);
+                blk.nws = f64x4::from(nws);
+                blk.kick = f64x4::from(kick);
+            }
         }
     }
 
@@ -194,7 +319,7 @@ impl Splitting {
     /// (tau_last/2M) f, f the forces at the state's time. `sign` = +1 to
     /// physical, -1 back.
     fn convert_pending(&self, model: &Model, s: &State, v: &mut [f64], sign: f64) {
-        let tau_last = self.stages.last().unwrap().tau;
+        let tau_last = self.stages.last().unwrap().pending;
         for (j, ch) in model.chains.iter().enumerate() {
             let f = sign * 0.25 * tau_last * s.f[ch.last()];
             if f != 0.0 {
@@ -229,6 +354,15 @@ impl Splitting {
 
     pub fn pair(&self) -> (&[f64], &[f64]) {
         (&self.q, &self.v)
+    }
+
+    pub fn pair_mut(&mut self) -> (&mut Vec<f64>, &mut Vec<f64>) {
+        (&mut self.q, &mut self.v)
+    }
+
+    /// The (step, previous step) the stages hold.
+    pub fn timed(&self) -> (f64, f64) {
+        self.timed
     }
 
     pub fn restore(&mut self, q: &[f64], v: &[f64]) {
@@ -270,7 +404,7 @@ impl Splitting {
             s.w_c[j] = self.acc_w[j];
         }
         // v = v~ + (tau/2M) f in closed form (see the module doc of `scheme`)
-        let tau = self.stages[stage].tau;
+        let tau = self.stages[stage].pending;
         let mut e = e_partial;
         for j in 0..nc {
             let mut wd = self.acc_s[j];

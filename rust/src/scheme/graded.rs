@@ -1,0 +1,610 @@
+//! `graded4` and `graded6`: 4th- and 6th-order compositions that keep their
+//! order through Hertz contact events (docs/numerics.md, "Graded event
+//! mesh").
+//!
+//! Why uniform steps stall near order 2.5: at a contact onset or release t0
+//! the overlap behaves as (t - t0)^(5/2) on the contact side, so a step of
+//! order p at distance tau from the event errs ~ h^(p+1) tau^(3/2 - p); over
+//! the steps tau = h, 2h, 3h, ... these sum to ~h^(5/2) whatever p. Landing
+//! on the event alone does not cure it, nor does refining within O(h) of it.
+//! What does: land on every event, and over a window of fixed length T0 on
+//! the contact side of it take steps uniform in s = tau^(1/q), q = 2 for
+//! order 4 and q = 2.8 = (6 + 1)/2.5 for order 6. Then every step errs
+//! O(h^(p+1)) and the global error is O(h^p); outside the windows the step
+//! is the nominal `solver.dt`.
+//!
+//! A step here:
+//! 1. its length: the nominal step, shortened so that the mesh of every
+//!    window it is in is kept - after an onset at t0 the mesh is
+//!    t0 + (m ds)^q; before a release predicted at t1 (from the overlap,
+//!    its rate and the relative acceleration) t1 - (m ds)^q, the mirror
+//!    image, ds = h / (q T0^((q-1)/q)) so that the mesh meets the nominal
+//!    step at the window's edge;
+//! 2. a trial step; a contact whose overlap changed sign across it is an
+//!    event, and the step is cut back onto the earliest one by a
+//!    safeguarded Newton iteration on the step length (the bracket of
+//!    lengths before and after the event is kept; a Newton update outside it
+//!    is replaced by bisection), to round-off in the overlap;
+//! 3. events whose crossing speed is below `GRAZE` times the scene's impact
+//!    speed are grazing: their singular term (~ w^(3/2) in the force) is
+//!    negligible, and a Newton iteration on an overlap with a vanishing
+//!    rate is ill-conditioned, so the contact's state is updated but not
+//!    landed on and no window opens;
+//! 4. a contact may open and close (or close and open) inside one step, with
+//!    its overlap of one sign at both ends: the cubic Hermite interpolant of
+//!    the overlap through both ends' values and rates is checked for an
+//!    interior extremum of the other sign. If one is found, and the
+//!    crossing speed it implies is not grazing, the step is cut to the
+//!    extremum, where the sign change shows, and located like any other.
+//!
+//! The window T0 is `WINDOW` times the scene's fastest Hertz contact time
+//! (`Model::contact_time`: every contact kind at twice the largest impact
+//! speed, from the masses and stiffnesses): fixed as h -> 0, which the order
+//! needs, and shorter than any contact, so a contact's onset and release
+//! windows rarely overlap (where they do, the shorter step is taken).
+//!
+//! The boundary's modes move by their exact flow, which takes any step
+//! length: the splitting's stage coefficients are rebuilt for each new
+//! (step, previous step) pair (`Splitting::retime`); the boundary contact's
+//! onsets and releases are events like the others.
+
+use super::Scheme;
+use crate::error::RunError;
+use crate::model::{BoundaryModel, Model};
+use crate::solver::Solver;
+use crate::state::State;
+
+/// Window length T0 over the scene's fastest contact time.
+pub const WINDOW: f64 = 0.125;
+/// Events slower than this times the largest impact speed are grazing.
+pub const GRAZE: f64 = 1e-6;
+/// Newton iterations of one landing, and locate rounds of one step.
+const NEWTON_MAX: usize = 40;
+const ROUNDS_MAX: usize = 8;
+
+/// One contact that can open and close: its overlap lives at `s.d[g]`.
+#[derive(Clone, Copy)]
+struct Contact {
+    g: usize,
+    /// Interior: the granule on the right; boundary: None.
+    right: Option<usize>,
+    /// Boundary contacts: the chain.
+    chain: usize,
+    gap: f64,
+}
+
+/// Event counts of a graded run (the summary's).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GradedStats {
+    pub steps: u64,
+    /// Onsets and releases seen (landed and grazing).
+    pub events: u64,
+    /// Events landed on exactly.
+    pub landings: u64,
+    /// Trial steps computed and thrown away (event detection, Newton).
+    pub discarded: u64,
+}
+
+pub struct Graded {
+    scheme: Scheme,
+    h: f64,
+    q: f64,
+    window: f64,
+    ds: f64,
+    w_graze: f64,
+    contacts: Vec<Contact>,
+    closed: Vec<bool>,
+    /// Time of the contact's last landed onset (-inf: none to grade after).
+    onset: Vec<f64>,
+    /// Relative acceleration at the state's time (release prediction).
+    arel: Vec<f64>,
+    /// Length of the last accepted step.
+    prev: f64,
+    start: State,
+    start_q: Vec<f64>,
+    start_v: Vec<f64>,
+    pub stats: GradedStats,
+}
+
+impl Graded {
+    pub fn new(model: &Model, solver: &Solver, s: &State) -> Result<Graded, RunError> {
+        let scheme = Scheme::new(model, solver, solver.method, solver.dt)?;
+        let q = if solver.method == crate::scene::Method::Graded6 {
+            2.8
+        } else {
+            2.0
+        };
+        let h = solver.dt;
+        let window = WINDOW * model.contact_time;
+        let mut contacts = Vec::new();
+        for (c, ch) in model.chains.iter().enumerate() {
+            for g in ch.range() {
+                if model.k[g] <= 0.0 {
+                    continue;
+                }
+                let right = (g != ch.last()).then_some(g + 1);
+                if right.is_none() && matches!(model.boundary, BoundaryModel::Free) {
+                    continue;
+                }
+                contacts.push(Contact {
+                    g,
+                    right,
+                    chain: c,
+                    gap: model.gap[g],
+                });
+            }
+        }
+        let n = contacts.len();
+        let v_ref = model.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+        Ok(Graded {
+            scheme,
+            h,
+            q,
+            window,
+            ds: h / (q * window.powf((q - 1.0) / q)),
+            w_graze: GRAZE * v_ref,
+            contacts,
+            closed: vec![false; n],
+            onset: vec![f64::NEG_INFINITY; n],
+            arel: vec![0.0; n],
+            prev: h,
+            start: s.clone(),
+            start_q: Vec::new(),
+            start_v: Vec::new(),
+            stats: GradedStats::default(),
+        })
+    }
+
+    pub fn scheme(&self) -> &Scheme {
+        &self.scheme
+    }
+
+    pub fn prev(&self) -> f64 {
+        self.prev
+    }
+
+    /// Per contact: closed (1/0), the last onset's time (-inf: none) and the
+    /// relative acceleration, for a checkpoint.
+    pub fn contact_arrays(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        (
+            self.closed.iter().map(|&c| f64::from(u8::from(c))).collect(),
+            self.onset.clone(),
+            self.arel.clone(),
+        )
+    }
+
+    /// Continue from a checkpoint taken by `contact_arrays`, `prev` and the
+    /// scheme's stored pair; the state is the checkpoint's.
+    pub fn restore(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+        (closed, onset, arel): (&[f64], &[f64], &[f64]),
+        prev: f64,
+        (steps, events, landings, discarded): (u64, u64, u64, u64),
+    ) -> Result<(), String> {
+        let n = self.contacts.len();
+        if closed.len() != n || onset.len() != n || arel.len() != n {
+            return Err(format!("it holds {} contacts, the scene {n}", closed.len()));
+        }
+        match self.scheme.pair_mut() {
+            Some((sq, sv)) if sq.len() == q.len() && sv.len() == v.len() => {
+                sq.copy_from_slice(q);
+                sv.copy_from_slice(v);
+            }
+            None if q.is_empty() && v.is_empty() => {}
+            _ => return Err(format!("it holds {} modes", q.len())),
+        }
+        for (c, &x) in self.closed.iter_mut().zip(closed) {
+            *c = x != 0.0;
+        }
+        self.onset.copy_from_slice(onset);
+        self.arel.copy_from_slice(arel);
+        self.prev = prev;
+        self.stats = GradedStats {
+            steps,
+            events,
+            landings,
+            discarded,
+        };
+        Ok(())
+    }
+
+    pub fn init(&mut self, model: &Model, s: &mut State) {
+        self.scheme.init(model, s);
+        for j in 0..self.contacts.len() {
+            let (d, w) = (s.d[self.contacts[j].g], self.rate(s, j));
+            // touching at rest counts as closed: a contact that starts
+            // loading from rest with zero overlap and rate is smooth there
+            // (its overlap grows as a high power of time)
+            self.closed[j] = d > 0.0 || (d == 0.0 && w >= 0.0);
+            if d == 0.0 && w > self.w_graze {
+                self.onset[j] = s.t;
+            }
+            self.arel[j] = self.accel(s, j, None, 0.0);
+        }
+        if let Some((q, v)) = self.scheme.pair_mut() {
+            self.start_q = q.clone();
+            self.start_v = v.clone();
+        }
+    }
+
+    /// Rate of the overlap of contact j.
+    #[inline]
+    fn rate(&self, s: &State, j: usize) -> f64 {
+        let c = &self.contacts[j];
+        match c.right {
+            Some(r) => s.v[c.g] - s.v[r],
+            None => s.v[c.g] - s.wdot_c[c.chain],
+        }
+    }
+
+    /// Relative acceleration of contact j; the boundary's side by a finite
+    /// difference of its contact velocity over the step from `before`.
+    fn accel(&self, s: &State, j: usize, before: Option<&State>, h: f64) -> f64 {
+        let c = &self.contacts[j];
+        match c.right {
+            Some(r) => s.a[c.g] - s.a[r],
+            None => {
+                let wdd = before.map_or(0.0, |b| (s.wdot_c[c.chain] - b.wdot_c[c.chain]) / h);
+                s.a[c.g] - wdd
+            }
+        }
+    }
+
+    /// Size of the numbers the overlap of contact j is the difference of.
+    fn scale(&self, s: &State, j: usize) -> f64 {
+        let c = &self.contacts[j];
+        let other = match c.right {
+            Some(r) => s.u[r],
+            None => s.w_c[c.chain],
+        };
+        s.u[c.g].abs() + other.abs() + c.gap.abs()
+    }
+
+    fn flipped(&self, s: &State, j: usize) -> bool {
+        let d = s.d[self.contacts[j].g];
+        if self.closed[j] {
+            d < 0.0
+        } else {
+            d > 0.0
+        }
+    }
+
+    /// Time from now to the release of closed contact j predicted from its
+    /// overlap d, rate w and relative acceleration a (the first positive
+    /// root of d + w r + a r^2/2 crossed faster than grazing; inf if none).
+    fn release_in(&self, d: f64, w: f64, a: f64) -> f64 {
+        let disc = w * w - 2.0 * a * d;
+        if disc <= self.w_graze * self.w_graze {
+            return f64::INFINITY;
+        }
+        let sq = disc.sqrt();
+        if w <= 0.0 {
+            (2.0 * d / (sq - w)).max(0.0)
+        } else if a < 0.0 {
+            (w + sq) / -a
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The step the windows allow from the state's time (at most h).
+    fn mesh_step(&self, s: &State) -> f64 {
+        let (q, iq, ds) = (self.q, 1.0 / self.q, self.ds);
+        let mut dt = self.h;
+        for j in 0..self.contacts.len() {
+            if !self.closed[j] {
+                continue;
+            }
+            let tau = s.t - self.onset[j];
+            if tau < self.window {
+                let st = tau.max(0.0).powf(iq);
+                dt = dt.min((st + ds).powf(q) - tau);
+            }
+            let (d, w) = (s.d[self.contacts[j].g], self.rate(s, j));
+            let r = self.release_in(d, w, self.arel[j]);
+            if r < self.window {
+                let sr = r.powf(iq);
+                // mirror image of the onset mesh; inside its last cell,
+                // step past the predicted release so that the trial step
+                // sees it and the landing finds it
+                let cand = if sr > 1.5 * ds {
+                    r - (sr - ds).powf(q)
+                } else {
+                    1.5 * r + 1e-3 * ds.powf(q)
+                };
+                dt = dt.min(cand);
+            }
+        }
+        dt
+    }
+
+    /// Back to the start of the step.
+    fn restart(&mut self, s: &mut State) {
+        s.clone_from(&self.start);
+        if let Some((q, v)) = self.scheme.pair_mut() {
+            q.copy_from_slice(&self.start_q);
+            v.copy_from_slice(&self.start_v);
+        }
+    }
+
+    fn trial(&mut self, model: &Model, s: &mut State, h: f64) -> Result<(), RunError> {
+        self.restart(s);
+        self.stats.discarded += 1;
+        self.scheme.step_of(model, s, h, self.prev)
+    }
+
+    /// Overlap (d0, w0) at the start and (d1, w1) at the end of contact j.
+    fn ends(&self, s: &State, j: usize) -> (f64, f64, f64, f64) {
+        let g = self.contacts[j].g;
+        (
+            self.start.d[g],
+            self.rate(&self.start, j),
+            s.d[g],
+            self.rate(s, j),
+        )
+    }
+
+    /// Land on the event of contact j inside (0, hi): a safeguarded Newton
+    /// iteration on the step length (the overlap's rate at the end of the
+    /// trial step is its derivative in the step length to the scheme's
+    /// order). Leaves the landed step in `s` and returns its length.
+    fn land(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        j: usize,
+        hi: f64,
+        guess: f64,
+    ) -> Result<f64, RunError> {
+        let before = if self.closed[j] { 1.0 } else { -1.0 };
+        let (mut lo, mut up) = (0.0, hi);
+        let mut h = guess.clamp(1e-3 * hi, 0.999 * hi);
+        for _ in 0..NEWTON_MAX {
+            self.trial(model, s, h)?;
+            let g = s.d[self.contacts[j].g];
+            let gp = self.rate(s, j);
+            if g * before > 0.0 {
+                lo = h;
+            } else {
+                up = h;
+            }
+            let next = if gp != 0.0 {
+                h - g / gp
+            } else {
+                0.5 * (lo + up)
+            };
+            if g.abs() <= 4.0 * f64::EPSILON * (self.scale(s, j) + gp.abs() * h)
+                || (next - h).abs() <= 1e-13 * h
+                || up - lo <= 1e-15 * hi
+            {
+                break;
+            }
+            h = if lo < next && next < up {
+                next
+            } else {
+                0.5 * (lo + up)
+            };
+        }
+        Ok(h)
+    }
+
+    /// One accepted step, ending at or before `t_end`.
+    pub fn step(&mut self, model: &Model, s: &mut State, t_end: f64) -> Result<(), RunError> {
+        let t = s.t;
+        let remaining = t_end - t;
+        let mut hi = self.mesh_step(s);
+        let mut last = false;
+        if hi >= remaining {
+            hi = remaining;
+            last = true;
+        }
+        self.start.clone_from(s);
+        if let Some((q, v)) = self.scheme.pair_mut() {
+            self.start_q.copy_from_slice(q);
+            self.start_v.copy_from_slice(v);
+        }
+        self.scheme.step_of(model, s, hi, self.prev)?;
+        // counted like the trials; the step taken is uncounted at the end
+        self.stats.discarded += 1;
+        let n = self.contacts.len();
+        let mut landed = false;
+        for round in 0..ROUNDS_MAX {
+            // the earliest event in (0, hi), and any hidden double crossing
+            let mut first: Option<(usize, f64)> = None;
+            let mut hidden = f64::INFINITY;
+            for j in 0..n {
+                let (d0, w0, d1, w1) = self.ends(s, j);
+                if self.flipped(s, j) {
+                    if w1.abs() > self.w_graze {
+                        let at = hermite_root(d0, w0, d1, w1, hi);
+                        if first.is_none_or(|(_, b)| at < b) {
+                            first = Some((j, at));
+                        }
+                    }
+                } else if let Some(th) =
+                    hidden_crossing(d0, w0, d1, w1, hi, self.closed[j], self.w_graze)
+                {
+                    hidden = hidden.min(th * hi);
+                }
+            }
+            if hidden.is_finite() && first.is_none_or(|(_, b)| hidden < b) && round + 1 < ROUNDS_MAX
+            {
+                hi = hidden;
+                last = false;
+                self.trial(model, s, hi)?;
+                continue;
+            }
+            let Some((j, guess)) = first else { break };
+            hi = self.land(model, s, j, hi, guess)?;
+            last = false;
+            landed = true;
+            // another contact changed before this one: locate it in (0, hi)
+            let earlier = (0..n).any(|k| {
+                k != j
+                    && self.flipped(s, k)
+                    && self.rate(s, k).abs() > self.w_graze
+                    && !self.at_zero(s, k, hi)
+            });
+            if !earlier || round + 1 == ROUNDS_MAX {
+                break;
+            }
+        }
+        // apply the events of the step: landed ones (at zero overlap) open
+        // a window; the rest are grazing and only change state
+        let t_new = if last { t_end } else { t + hi };
+        for j in 0..n {
+            if !self.flipped(s, j) && !(landed && self.at_zero(s, j, hi) && self.crossed(s, j)) {
+                continue;
+            }
+            self.stats.events += 1;
+            let significant = self.rate(s, j).abs() > self.w_graze;
+            let exact = landed && self.at_zero(s, j, hi);
+            if significant && exact {
+                self.stats.landings += 1;
+                self.closed[j] = !self.closed[j];
+                self.onset[j] = if self.closed[j] {
+                    t_new
+                } else {
+                    f64::NEG_INFINITY
+                };
+            } else {
+                self.closed[j] = s.d[self.contacts[j].g] > 0.0;
+                self.onset[j] = f64::NEG_INFINITY;
+            }
+        }
+        for j in 0..n {
+            self.arel[j] = self.accel(s, j, Some(&self.start), hi);
+        }
+        self.prev = hi;
+        s.t = t_new;
+        self.stats.steps += 1;
+        self.stats.discarded -= 1;
+        Ok(())
+    }
+
+    /// The overlap of contact j is zero to round-off at the end of a
+    /// landed step of length h.
+    fn at_zero(&self, s: &State, j: usize, h: f64) -> bool {
+        let d = s.d[self.contacts[j].g];
+        d.abs() <= 4.0 * f64::EPSILON * self.scale(s, j) + 1e-12 * self.rate(s, j).abs() * h
+    }
+
+    /// Contact j moved towards the other state over the step (for a landing
+    /// whose overlap ended on the old side of zero by round-off).
+    fn crossed(&self, s: &State, j: usize) -> bool {
+        let w = self.rate(s, j);
+        let towards = if self.closed[j] { w < 0.0 } else { w > 0.0 };
+        towards && w.abs() > self.w_graze && {
+            let d0 = self.start.d[self.contacts[j].g];
+            if self.closed[j] {
+                d0 > 0.0
+            } else {
+                d0 < 0.0
+            }
+        }
+    }
+}
+
+/// The cubic Hermite interpolant of an overlap over a step of h, through
+/// (d0, w0) and (d1, w1), as coefficients of theta = t/h.
+fn hermite(d0: f64, w0: f64, d1: f64, w1: f64, h: f64) -> [f64; 4] {
+    let (m0, m1) = (h * w0, h * w1);
+    [
+        d0,
+        m0,
+        -3.0 * d0 - 2.0 * m0 + 3.0 * d1 - m1,
+        2.0 * d0 + m0 - 2.0 * d1 + m1,
+    ]
+}
+
+fn eval(p: &[f64; 4], th: f64) -> f64 {
+    ((p[3] * th + p[2]) * th + p[1]) * th + p[0]
+}
+
+/// First zero in (0, h) of the Hermite interpolant of an overlap that
+/// changed sign over the step: the Newton iteration's start.
+fn hermite_root(d0: f64, w0: f64, d1: f64, w1: f64, h: f64) -> f64 {
+    let p = hermite(d0, w0, d1, w1, h);
+    const N: usize = 32;
+    let s0 = d0 > 0.0;
+    let mut prev = (0.0, d0);
+    for i in 1..=N {
+        let th = i as f64 / N as f64;
+        let v = eval(&p, th);
+        if (v > 0.0) != s0 {
+            let (t0, v0) = prev;
+            return h * (t0 + (th - t0) * v0 / (v0 - v));
+        }
+        prev = (th, v);
+    }
+    h * d0 / (d0 - d1)
+}
+
+/// An interior extremum, of the other sign than the contact's state, of the
+/// Hermite interpolant of an overlap with one sign at both ends: the
+/// contact opened and closed (or closed and opened) inside the step. Its
+/// position theta in (0, 1), if the crossing speed it implies
+/// (sqrt(2 |d''| |extremum|)) is not grazing.
+fn hidden_crossing(
+    d0: f64,
+    w0: f64,
+    d1: f64,
+    w1: f64,
+    h: f64,
+    closed: bool,
+    w_graze: f64,
+) -> Option<f64> {
+    // an interior extremum needs the rate to change sign
+    if (w0 > 0.0) == (w1 > 0.0) || h <= 0.0 {
+        return None;
+    }
+    let p = hermite(d0, w0, d1, w1, h);
+    let (a, b, c) = (3.0 * p[3], 2.0 * p[2], p[1]);
+    let mut roots = [f64::NAN; 2];
+    if a.abs() <= 1e-14 * (b.abs() + c.abs()) {
+        if b != 0.0 {
+            roots[0] = -c / b;
+        }
+    } else {
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            return None;
+        }
+        let sq = disc.sqrt();
+        let qq = -0.5 * (b + b.signum() * sq);
+        roots = [qq / a, if qq != 0.0 { c / qq } else { f64::NAN }];
+    }
+    let curvature = (w1 - w0).abs() / h;
+    roots
+        .into_iter()
+        .filter(|th| *th > 0.0 && *th < 1.0)
+        .find(|&th| {
+            let x = eval(&p, th);
+            let other = if closed { x < 0.0 } else { x > 0.0 };
+            other && (2.0 * curvature * x.abs()).sqrt() > w_graze
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hermite_root_of_a_line_is_exact() {
+        // d = -1 + 4 t over h = 1: zero at 0.25
+        let r = hermite_root(-1.0, 4.0, 3.0, 4.0, 1.0);
+        assert!((r - 0.25).abs() < 1e-12, "{r}");
+    }
+
+    #[test]
+    fn a_touch_inside_a_step_is_found() {
+        // d = -(t - 0.5)^2 + 0.01 over h = 1: positive near 0.5
+        let (d0, w0, d1, w1) = (-0.24, 1.0, -0.24, -1.0);
+        let th = hidden_crossing(d0, w0, d1, w1, 1.0, false, 1e-6).expect("found");
+        assert!((th - 0.5).abs() < 1e-12, "{th}");
+        // the same parabola, lower: no touch
+        assert!(hidden_crossing(-0.26, 1.0, -0.26, -1.0, 1.0, false, 1e-6).is_none());
+    }
+}
