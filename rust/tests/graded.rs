@@ -1,24 +1,26 @@
 //! The graded event mesh (`graded4`, `graded6`, docs/numerics.md): observed
-//! orders through Hertz contact events, against analytic values.
+//! orders through Hertz contact onsets and releases, against analytic values
+//! and conservation laws.
 
 mod common;
 use common::*;
 
 use granrs::contact::HERTZ_DURATION;
 
-/// Two equal spheres (m = k = v = 1, free ends): Tc = 2.9432752 d_max / v,
-/// d_max = (5 mu v^2 / (4 k))^(2/5), mu = 1/2 (Johnson, Contact Mechanics,
-/// 1985, section 11.4).
+/// Two equal spheres (m = k = v = 1): t_c = 2.9432752 d_max / v with
+/// d_max = (5 mu v^2 / (4 k))^(2/5) from the energy, mu = 1/2 (Johnson,
+/// Contact Mechanics, 1985, section 11.4).
 fn pair_contact_time() -> f64 {
     let d_max = (5.0 * 0.5 / 4.0f64).powf(0.4);
     HERTZ_DURATION * d_max
 }
 
-/// Phase error of the struck granule at t_end > Tc: the centre of mass moves
-/// at v/2 throughout, both granules are at v Tc / 2 at the release, and the
-/// struck one then stays there (the velocities are exchanged), so its exact
-/// final position is v Tc / 2.
-fn pair_phase_error(method: &str, n: f64) -> (f64, granrs::solve::Output) {
+/// Error of the struck granule's final position, two equal spheres on free
+/// ends, run to 1.5 t_c at dt = t_c / n. The centre of mass moves at v/2
+/// throughout, the overlap is zero again at t_c (both granules at v t_c / 2)
+/// and the velocities are exchanged, so the struck granule ends exactly at
+/// v t_c / 2, at rest: the error is the phase error of the contact.
+fn pair_error(method: &str, n: f64) -> f64 {
     let tc = pair_contact_time();
     let toml = edit(
         &free_pair_toml(tc / n, 1.5 * tc),
@@ -28,28 +30,177 @@ fn pair_phase_error(method: &str, n: f64) -> (f64, granrs::solve::Output) {
         ],
     );
     let out = run(&toml);
-    let u = col(&out, "granules", "u");
-    let rows = u.len();
-    let u0 = u[rows - 2];
-    ((u0 - 0.5 * tc).abs(), out)
+    assert_eq!(out.stat("landings"), 1.0, "the release is landed on");
+    let (u, v) = (col(&out, "granules", "u"), col(&out, "granules", "v"));
+    let last = u.len() - 2;
+    // momentum: the second granule carries all of it
+    assert!((v[last] + v[last + 1] - 1.0).abs() < 1e-13);
+    (u[last] - 0.5 * tc).abs()
 }
 
+/// log2 of successive error ratios.
+fn orders(e: &[f64]) -> Vec<f64> {
+    e.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
+}
+
+fn assert_order(what: &str, e: &[f64], min: f64) {
+    let p = orders(e);
+    eprintln!("{what}: errors {e:?}, observed orders {p:.3?}", e = e.iter().map(|x| format!("{x:.3e}")).collect::<Vec<_>>());
+    assert!(p.iter().all(|&p| p >= min), "{what}: orders {p:?} below {min}");
+}
+
+/// graded4 (Suzuki-5 on the sqrt-graded mesh): 4th order through the
+/// contact (measured 4.04, 3.94, 4.00); uniform splitting4 runs at 2.5.
 #[test]
-fn explore_pair() {
-    for m in ["graded6"] {
-        let mut prev = f64::NAN;
-        for n in [20.0, 40.0, 80.0, 160.0, 320.0, 640.0] {
-            let (e, out) = pair_phase_error(m, n);
-            eprintln!(
-                "{m} n={n} err={e:.3e} ratio={:.2} steps={} events={} landings={} extra={} discarded={}",
-                (prev / e).log2(),
-                out.stat("steps"),
-                out.stat("events"),
-                out.stat("landings"),
-                out.stat("extra_steps"),
-                out.stat("discarded_steps"),
-            );
-            prev = e;
+fn two_spheres_phase_is_fourth_order() {
+    let e: Vec<f64> = [40.0, 80.0, 160.0, 320.0]
+        .iter()
+        .map(|&n| pair_error("graded4", n))
+        .collect();
+    assert_order("graded4 two spheres", &e, 3.8);
+}
+
+/// graded6 (Yoshida-6 drift-kick-drift on the tau^(1/2.8) mesh): 6th order
+/// (measured 6.00, 6.00, 6.00, down to 1e-12).
+#[test]
+fn two_spheres_phase_is_sixth_order() {
+    let e: Vec<f64> = [20.0, 40.0, 80.0, 160.0]
+        .iter()
+        .map(|&n| pair_error("graded6", n))
+        .collect();
+    assert_order("graded6 two spheres", &e, 5.5);
+}
+
+fn dimer_toml(boundary: &str, method: &str, dt: f64, t_end: f64) -> String {
+    format!(
+        r#"
+units = "scaled"
+t_end = {t_end}
+[boundary]
+kind = "{boundary}"
+[[chains]]
+kind = "dimer"
+granules = 20
+mass_ratio = 0.5
+first = "heavy"
+heavy_mass = 1.0
+stiffness = 1.0
+{bk}
+velocity = 1.0
+[solver]
+method = "{method}"
+dt = {dt}
+[output]
+every = 1
+granules = false
+"#,
+        bk = if boundary == "wall" {
+            "boundary_stiffness = 1.0"
+        } else {
+            ""
         }
+    )
+}
+
+/// Energy is conserved exactly by the flow, so the largest energy error of
+/// a run measures the scheme: on a dimer of 20 on free ends (~100 onsets
+/// and releases to t = 40) it falls with the scheme's order (measured
+/// 4.01, 3.99, 3.99 and 5.99, 6.00, 6.00).
+#[test]
+fn dimer_energy_error_has_the_schemes_order() {
+    let tc = pair_contact_time();
+    for (method, ns, min) in [
+        ("graded4", [40.0, 80.0, 160.0, 320.0], 3.8),
+        ("graded6", [20.0, 40.0, 80.0, 160.0], 5.5),
+    ] {
+        let e: Vec<f64> = ns
+            .iter()
+            .map(|&n| {
+                let out = run(&dimer_toml("free", method, tc / n, 40.0));
+                assert!(out.stat("landings") > 50.0);
+                out.stat("energy_error")
+            })
+            .collect();
+        assert_order(&format!("{method} dimer energy"), &e, min);
     }
+}
+
+/// A symplectic scheme landed on its events keeps a bounded energy error:
+/// a dimer on a wall to t = 1000 (~300 events) at dt = t_c/40 - the
+/// largest error over the whole run is that of its first tenth (no drift).
+#[test]
+fn long_wall_run_has_no_energy_drift() {
+    let tc = pair_contact_time();
+    for method in ["graded4", "graded6"] {
+        let out = run(&dimer_toml("wall", method, tc / 40.0, 1000.0));
+        let (t, e) = (col(&out, "energy", "t"), col(&out, "energy", "total"));
+        let e0 = e[0];
+        let worst = |until: f64| {
+            t.iter()
+                .zip(e)
+                .filter(|(&t, _)| t <= until)
+                .map(|(_, &e)| (e - e0).abs() / e0)
+                .fold(0.0, f64::max)
+        };
+        let (early, all) = (worst(100.0), worst(1000.0));
+        eprintln!(
+            "{method} wall: max |dE|/E to t=100 {early:.3e}, to t=1000 {all:.3e}, {} events",
+            out.stat("events")
+        );
+        assert!(out.stat("events") > 100.0);
+        assert!(all <= 1.5 * early, "{method}: {early:e} -> {all:e}");
+        assert!(all < 1e-6, "{method}: {all:e}");
+    }
+}
+
+fn reference_graded(method: &str, dt: &str) -> granrs::solve::Output {
+    run(&edit(
+        &reference_toml(),
+        &[
+            ("solver", "method", &format!("\"{method}\"")),
+            ("solver", "dt", dt),
+            ("output", "granules", "false"),
+            ("output", "interface", "false"),
+        ],
+    ))
+}
+
+/// On a flexible boundary (the reference scene's membrane, in modes) the
+/// boundary contact's events are landed on like the others and the orders
+/// hold (measured 3.95, 3.99 and 6.01, 6.00); the transmitted fraction
+/// agrees with a fine splitting4 run.
+#[test]
+fn membrane_energy_error_has_the_schemes_order() {
+    for (method, dts, min) in [
+        ("graded4", ["0.08", "0.04", "0.02"], 3.8),
+        ("graded6", ["0.16", "0.08", "0.04"], 5.5),
+    ] {
+        let outs: Vec<_> = dts.iter().map(|dt| reference_graded(method, dt)).collect();
+        let e: Vec<f64> = outs.iter().map(|o| o.stat("energy_error")).collect();
+        assert_order(&format!("{method} reference energy"), &e, min);
+        let tr = outs.last().unwrap().stat("transmitted_fraction");
+        // splitting4 at dt 0.0025 (tests/convergence.rs): 0.3761032701...
+        assert!((tr - 0.376_103_27).abs() < 1e-8, "{method}: transmitted {tr}");
+    }
+}
+
+/// The response kernel exists at one uniform step only: the combination is
+/// refused, naming the key.
+#[test]
+fn response_boundary_refuses_the_graded_methods() {
+    let toml = edit(
+        &reference_toml(),
+        &[
+            ("boundary", "representation", "\"response\""),
+            ("boundary", "kernel", "\"modes\""),
+            ("solver", "method", "\"graded4\""),
+        ],
+    );
+    let err = granrs::Scene::from_toml_str(&toml)
+        .and_then(|s| granrs::model::compile(&s).map(|_| ()))
+        .expect_err("refused");
+    let text = err.to_string();
+    eprintln!("{text}");
+    assert!(text.contains("solver.method"), "{text}");
+    assert!(text.contains("uniform step"), "{text}");
 }

@@ -66,6 +66,9 @@ fn scenes() -> Vec<String> {
         edit(&small, &[("solver", "method", "\"splitting4\"")]),
         edit(&small, &[("solver", "method", "\"adaptive\"")]).replace("dt = 0.01\n", ""),
         edit(&on_wall(&small), &[]),
+        // the graded mesh's per-contact state goes into the checkpoint too
+        edit(&small, &[("solver", "method", "\"graded4\"")]),
+        edit(&on_wall(&small), &[("solver", "method", "\"graded6\"")]),
     ]
 }
 
