@@ -168,9 +168,7 @@ impl Checkpoint {
             Stepper::Graded(g) => {
                 let (q, v) = g.scheme().stored();
                 let (closed, onset, arel) = g.contact_arrays();
-                names.extend(
-                    ["scheme_q", "scheme_v", "closed", "onset", "arel"].map(String::from),
-                );
+                names.extend(["scheme_q", "scheme_v", "closed", "onset", "arel"].map(String::from));
                 arrays.extend([q, v, closed, onset, arel]);
                 let st = g.stats;
                 StepperHeader::Graded {

@@ -45,8 +45,14 @@ fn orders(e: &[f64]) -> Vec<f64> {
 
 fn assert_order(what: &str, e: &[f64], min: f64) {
     let p = orders(e);
-    eprintln!("{what}: errors {e:?}, observed orders {p:.3?}", e = e.iter().map(|x| format!("{x:.3e}")).collect::<Vec<_>>());
-    assert!(p.iter().all(|&p| p >= min), "{what}: orders {p:?} below {min}");
+    eprintln!(
+        "{what}: errors {e:?}, observed orders {p:.3?}",
+        e = e.iter().map(|x| format!("{x:.3e}")).collect::<Vec<_>>()
+    );
+    assert!(
+        p.iter().all(|&p| p >= min),
+        "{what}: orders {p:?} below {min}"
+    );
 }
 
 /// graded4 (Suzuki-5 on the sqrt-graded mesh): 4th order through the
@@ -180,7 +186,10 @@ fn membrane_energy_error_has_the_schemes_order() {
         assert_order(&format!("{method} reference energy"), &e, min);
         let tr = outs.last().unwrap().stat("transmitted_fraction");
         // splitting4 at dt 0.0025 (tests/convergence.rs): 0.3761032701...
-        assert!((tr - 0.376_103_27).abs() < 1e-8, "{method}: transmitted {tr}");
+        assert!(
+            (tr - 0.376_103_27).abs() < 1e-8,
+            "{method}: transmitted {tr}"
+        );
     }
 }
 

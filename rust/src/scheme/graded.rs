@@ -167,7 +167,10 @@ impl Graded {
     /// relative acceleration, for a checkpoint.
     pub fn contact_arrays(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         (
-            self.closed.iter().map(|&c| f64::from(u8::from(c))).collect(),
+            self.closed
+                .iter()
+                .map(|&c| f64::from(u8::from(c)))
+                .collect(),
             self.onset.clone(),
             self.arel.clone(),
         )
@@ -455,7 +458,9 @@ impl Graded {
         // a window; the rest are grazing and only change state
         let t_new = if last { t_end } else { t + hi };
         for j in 0..n {
-            if !self.flipped(s, j) && !(landed && self.at_zero(s, j, hi) && self.crossed(s, j)) {
+            // a landed contact may end on its old side of zero by round-off
+            let landed_here = landed && self.at_zero(s, j, hi) && self.crossed(s, j);
+            if !(self.flipped(s, j) || landed_here) {
                 continue;
             }
             self.stats.events += 1;

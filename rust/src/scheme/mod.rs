@@ -79,9 +79,7 @@ impl Scheme {
             }
             (BoundaryModel::Modal(set), _) => Kind::Splitting(match &dkd {
                 Some(ab) => splitting::Splitting::new_dkd(model, set, ab, h, solver.mollify),
-                None => {
-                    splitting::Splitting::new(model, set, &fractions, h, solver.mollify)
-                }
+                None => splitting::Splitting::new(model, set, &fractions, h, solver.mollify),
             }),
             (BoundaryModel::Response(b), _) => Kind::Response(Box::new(
                 // the kernel's parameters were checked when the scene compiled
@@ -158,11 +156,11 @@ impl Scheme {
     fn stages_of(&mut self, model: &Model, s: &mut State, h: f64) -> Result<(), RunError> {
         if let Some((drifts, kicks)) = &self.dkd {
             let passes = drifts.len();
-            for pass in 0..passes {
+            for (pass, &fraction) in drifts.iter().enumerate() {
                 let kick = pass.checked_sub(1).map(|i| kicks[i] * h);
                 let drift = match &self.kind {
                     Kind::Splitting(sp) => sp.tau(pass),
-                    _ => drifts[pass] * h,
+                    _ => fraction * h,
                 };
                 self.chains.kick_drift(s, kick, drift, pass + 1 == passes);
                 match &mut self.kind {
