@@ -183,6 +183,16 @@ fn membrane_energy_error_has_the_schemes_order() {
     ] {
         let outs: Vec<_> = dts.iter().map(|dt| reference_graded(method, dt)).collect();
         let e: Vec<f64> = outs.iter().map(|o| o.stat("energy_error")).collect();
+        for (dt, o) in dts.iter().zip(&outs) {
+            eprintln!(
+                "{method} dt {dt}: {} steps ({} extra, {} discarded), {} landings, {:.3} s",
+                o.stat("steps"),
+                o.stat("extra_steps"),
+                o.stat("discarded_steps"),
+                o.stat("landings"),
+                o.stat("wall_seconds")
+            );
+        }
         assert_order(&format!("{method} reference energy"), &e, min);
         let tr = outs.last().unwrap().stat("transmitted_fraction");
         // splitting4 at dt 0.0025 (tests/convergence.rs): 0.3761032701...

@@ -280,33 +280,45 @@ impl Splitting {
                 None if i == 0 => 0.5 * (self.fractions[ns - 1] * prev + tau),
                 None => 0.5 * (self.fractions[i - 1] * h + tau),
             };
-            let stage = &mut self.stages[i];
+            // compositions repeat their fractions (Suzuki's: two distinct
+            // of five; Yoshida-6's drifts: four of eight): the rotation of an
+            // earlier stage of the same length is copied, not recomputed
+            let same = (0..i).find(|&j| self.fractions[j] == self.fractions[i]);
+            let (done, rest) = self.stages.split_at_mut(i);
+            let stage = &mut rest[0];
             stage.tau = tau;
             stage.pending = if self.dkd_kicks.is_some() { 0.0 } else { tau };
             for (b, blk) in stage.blocks.iter_mut().enumerate() {
+                let mut kick = [0.0; LANES];
+                for (l, kl) in kick.iter_mut().enumerate() {
+                    let k = b * LANES + l;
+                    if k < n {
+                        *kl = kick_len / self.mass[k];
+                    }
+                }
+                blk.kick = f64x4::from(kick);
+                if let Some(j) = same {
+                    let from = &done[j].blocks[b];
+                    (blk.c, blk.sw, blk.nws) = (from.c, from.sw, from.nws);
+                    continue;
+                }
                 let mut c = [1.0; LANES];
                 let mut sw = [0.0; LANES];
                 let mut nws = [-0.0; LANES];
-                let mut kick = [0.0; LANES];
                 for l in 0..LANES {
                     let k = b * LANES + l;
                     if k >= n {
                         break;
                     }
                     let w = self.omega[k];
-                    c[l] = (w * tau).cos();
-                    sw[l] = if (w * tau).abs() < 1e-8 {
-                        tau
-                    } else {
-                        (w * tau).sin() / w
-                    };
-                    nws[l] = -(w * (w * tau).sin());
-                    kick[l] = kick_len / self.mass[k];
+                    let (sin, cos) = (w * tau).sin_cos();
+                    c[l] = cos;
+                    sw[l] = if (w * tau).abs() < 1e-8 { tau } else { sin / w };
+                    nws[l] = -(w * sin);
                 }
                 blk.c = f64x4::from(c);
                 blk.sw = f64x4::from(sw);
                 blk.nws = f64x4::from(nws);
-                blk.kick = f64x4::from(kick);
             }
         }
     }
