@@ -13,13 +13,18 @@ Scenes
             granule 0, t_end = 150 (the pulse reaches the end at t ~ 117 and
             ejects the last granules).
 
-Reference: granrs `adaptive` at tolerance 1e-12, every step recorded; the
-last granule's velocity between steps by quintic Hermite interpolation
-(value, acceleration and jerk from the Hertz forces at each step).
+Reference: granrs `graded6` at the nominal step 0.1/64 (6th order through
+the contact events, energy error ~1e-13), every step recorded; the last
+granule's velocity between steps by quintic Hermite interpolation (value,
+acceleration and jerk from the Hertz forces at each step). (Until the graded
+methods, the reference was `adaptive` at tolerance 1e-12: it differs from
+the converged graded runs by ~4e-11 in the fractions, the floor the graded
+runs then met; it is kept as a cross-check.)
 Checks of the reference (printed, reference_checks.parquet, drawn in the
 plot): granrs `splitting4` at the fixed step 0.1/256 (no event location, an
-independent discretisation) - the self-check; and scipy DOP853 at rtol 1e-12
-(and 1e-13 in the full run), atol = rtol x min(scale, 1).
+independent discretisation) - the self-check; granrs `adaptive` at
+tolerance 1e-12; and scipy DOP853 at rtol 1e-12 (and 1e-13 in the full run),
+atol = rtol x min(scale, 1).
 
 Error measures (all against E_in or V0 = 1, i.e. relative):
   energy_error    max_t |E(t) - E(0)| / E_in. granrs reports its own (every
@@ -86,7 +91,7 @@ import granrs  # noqa: E402
 GRANRS_TIME = "core"  # set by --granrs-time
 GRID = 0.1  # output grid spacing for the velocity history
 EJECT_LAST = 10  # chain scene: granules counted in the ejected fraction
-GRANRS = ("iterative", "splitting", "splitting4", "adaptive")
+GRANRS = ("iterative", "splitting", "splitting4", "graded4", "graded6", "adaptive")
 SCIPY = ("DOP853", "RK45", "Radau", "LSODA")
 MEASURES = ("energy_error", "fraction_error", "velocity_error")
 MEASURE_LABEL = {
@@ -219,7 +224,8 @@ def run_granrs(name, scene, model, method, dt, tol, repeat):
     except granrs.RunError as err:
         return {"status": f"failed: {err}"[:200]}
     s = res.summary
-    every = 1 if method == "adaptive" else max(1, int(round(GRID / dt)))
+    # adaptive and the graded methods: steps of varying length, every one recorded
+    every = 1 if method in ("adaptive", "graded4", "graded6") else max(1, int(round(GRID / dt)))
     hist_out = {"every": every, "energy": False, "interface": name == "membrane", "granules": False}
     if name == "chain":
         hist_out["granules"] = True
@@ -245,9 +251,12 @@ def run_granrs(name, scene, model, method, dt, tol, repeat):
     }
 
 
+REF_DT = 0.1 / 2**6
+
+
 def reference(name, scene, model):
     sc = with_solver(
-        scene, "adaptive", None, 1e-12, {"every": 1, "energy": False, "interface": name == "membrane", "granules": True}
+        scene, "graded6", REF_DT, None, {"every": 1, "energy": False, "interface": name == "membrane", "granules": True}
     )
     t0 = time.perf_counter()
     res = granrs.simulate(sc)
@@ -411,6 +420,8 @@ def plot(df, floors, path, granrs_time):
         "splitting": ("C1", "s", "-"),
         "splitting4": ("C2", "^", "-"),
         "adaptive": ("C3", "D", "-"),
+        "graded4": ("C8", "P", "-"),
+        "graded6": ("C9", "*", "-"),
         "DOP853": ("C4", "v", "--"),
         "RK45": ("C5", "<", "--"),
         "Radau": ("C6", ">", "--"),
@@ -533,7 +544,7 @@ def main(argv=None):
         )
         ref = reference(name, scene, model)
         print(
-            f"reference granrs adaptive tol 1e-12: {ref['steps']} steps, {ref['wall_seconds']:.2f} s, "
+            f"reference granrs graded6 dt {REF_DT:.3g}: {ref['steps']} steps, {ref['wall_seconds']:.2f} s, "
             f"energy error {ref['energy_error']:.2e}, {FRACTION_NAME[name]} {ref['fraction']:.12f}",
             flush=True,
         )
@@ -548,6 +559,25 @@ def main(argv=None):
             {
                 "scene": name,
                 "check": f"granrs splitting4 dt={self_dt:.6g}",
+                "fraction_diff": df_,
+                "velocity_diff": dv,
+                "energy_error": chk["energy_error"],
+                "seconds": chk["wall_seconds"],
+                "ref_energy_error": ref["energy_error"],
+                "ref_fraction": ref["fraction"],
+                "ref_seconds": ref["wall_seconds"],
+            }
+        )
+        chk = run_granrs(name, scene, model, "adaptive", None, 1e-12, 1)
+        dv = float(np.max(np.abs(chk["v"] - ref["interp"](chk["t"]))))
+        df_ = abs(chk["fraction"] - ref["fraction"])
+        print(
+            f"cross-check granrs adaptive tol 1e-12: |fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}, energy error {chk['energy_error']:.2e}"
+        )
+        cross.append(
+            {
+                "scene": name,
+                "check": "granrs adaptive tol=1e-12",
                 "fraction_diff": df_,
                 "velocity_diff": dv,
                 "energy_error": chk["energy_error"],
@@ -619,7 +649,7 @@ def main(argv=None):
             else:
                 print(f"  {family:6s} {method:10s} {kind}={setting:<9.3g} {r['status']}", flush=True)
 
-        for method in ("iterative", "splitting", "splitting4"):
+        for method in ("iterative", "splitting", "splitting4", "graded4", "graded6"):
             for dt in dts:
                 record("granrs", method, "dt", dt, run_granrs(name, scene, model, method, dt, None, args.repeat))
         for tol in tols:
@@ -648,7 +678,7 @@ def floors_from(cross):
     floors = {}
     for r in cross.iter_rows(named=True):
         name = r["scene"]
-        if r["check"].startswith("granrs"):
+        if r["check"].startswith("granrs splitting4"):
             floors[(name, "fraction_error", "self")] = r["fraction_diff"]
             floors[(name, "velocity_error", "self")] = r["velocity_diff"]
             floors[(name, "energy_error", "self")] = r["ref_energy_error"]
@@ -668,7 +698,7 @@ def report(df, cross, out, args, cap, write_png=True):
     if write_png:
         plot(df, floors_from(cross), out / "work_precision.png", args.granrs_time)
     scenes = [s for s in ("membrane", "chain") if s in df["scene"].unique().to_list()]
-    print("\nReference checks (differences to granrs adaptive at tolerance 1e-12):")
+    print(f"\nReference checks (differences to granrs graded6 at dt {REF_DT:.3g}):")
     for r in cross.iter_rows(named=True):
         print(
             f"  {r['scene']:8s} {r['check']:30s} |fraction diff| {r['fraction_diff']:.2e}  max |velocity diff| {r['velocity_diff']:.2e}  "
