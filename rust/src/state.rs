@@ -55,6 +55,28 @@ impl State {
         }
     }
 
+    /// Become a copy of `o` (same scene) without allocating: the derived
+    /// `clone_from` clones whole (a fresh allocation per array), and the
+    /// graded schemes copy a state on every step.
+    pub fn copy_from(&mut self, o: &State) {
+        self.t = o.t;
+        for (a, b) in [
+            (&mut self.u, &o.u),
+            (&mut self.v, &o.v),
+            (&mut self.a, &o.a),
+            (&mut self.f, &o.f),
+            (&mut self.d, &o.d),
+            (&mut self.w_c, &o.w_c),
+            (&mut self.wdot_c, &o.wdot_c),
+            (&mut self.kinetic, &o.kinetic),
+            (&mut self.potential, &o.potential),
+            (&mut self.interface, &o.interface),
+        ] {
+            a.copy_from_slice(b);
+        }
+        self.e_boundary = o.e_boundary;
+    }
+
     pub fn total_energy(&self) -> f64 {
         self.kinetic.iter().sum::<f64>()
             + self.potential.iter().sum::<f64>()

@@ -325,7 +325,7 @@ impl Graded {
 
     /// Back to the start of the step.
     fn restart(&mut self, s: &mut State) {
-        s.clone_from(&self.start);
+        s.copy_from(&self.start);
         if let Some((q, v)) = self.scheme.pair_mut() {
             q.copy_from_slice(&self.start_q);
             v.copy_from_slice(&self.start_v);
@@ -403,7 +403,7 @@ impl Graded {
             hi = remaining;
             last = true;
         }
-        self.start.clone_from(s);
+        self.start.copy_from(s);
         if let Some((q, v)) = self.scheme.pair_mut() {
             self.start_q.copy_from_slice(q);
             self.start_v.copy_from_slice(v);
