@@ -173,7 +173,7 @@ fn reference_graded(method: &str, dt: &str) -> granrs::solve::Output {
 
 /// On a flexible boundary (the reference scene's membrane, in modes) the
 /// boundary contact's events are landed on like the others and the orders
-/// hold (measured 3.95, 3.99 and 6.01, 6.00); the transmitted fraction
+/// hold (measured 3.97, 3.99 and 6.02, 6.00); the transmitted fraction
 /// agrees with a fine splitting4 run.
 #[test]
 fn membrane_energy_error_has_the_schemes_order() {

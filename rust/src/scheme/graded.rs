@@ -45,8 +45,10 @@
 //!
 //! The boundary's modes move by their exact flow, which takes any step
 //! length: the splitting's stage coefficients are rebuilt for each new
-//! (step, previous step) pair (`Splitting::retime`); the boundary contact's
-//! onsets and releases are events like the others.
+//! (step, previous step) pair (`Splitting::retime`). On modal boundaries
+//! the mesh steps are rounded down to a ladder of lengths so that they
+//! repeat and their coefficients are cached. The boundary contact's onsets
+//! and releases are events like the others.
 
 use super::Scheme;
 use crate::error::RunError;
@@ -58,6 +60,11 @@ use crate::state::State;
 pub const WINDOW: f64 = 0.125;
 /// Events slower than this times the largest impact speed are grazing.
 pub const GRAZE: f64 = 1e-6;
+/// Rungs per octave of the ladder the mesh steps are rounded down to on
+/// modal boundaries, so that their lengths repeat and the stage
+/// coefficients of each length are built once (`Splitting::retime`).
+const RUNGS: f64 = 8.0;
+const RUNGS_MAX: usize = 8 * 40;
 /// Newton iterations of one landing, and locate rounds of one step.
 const NEWTON_MAX: usize = 40;
 const ROUNDS_MAX: usize = 8;
@@ -103,6 +110,10 @@ pub struct Graded {
     start: State,
     start_q: Vec<f64>,
     start_v: Vec<f64>,
+    /// Modal boundaries: h 2^(-k/RUNGS), k = 0, 1, ... (empty otherwise),
+    /// and whether the last accepted step was one of them.
+    ladder: Vec<f64>,
+    prev_on_ladder: bool,
     pub stats: GradedStats,
 }
 
@@ -151,6 +162,14 @@ impl Graded {
             start: s.clone(),
             start_q: Vec::new(),
             start_v: Vec::new(),
+            ladder: if matches!(model.boundary, BoundaryModel::Modal(_)) {
+                (0..RUNGS_MAX)
+                    .map(|k| h * (-(k as f64) / RUNGS).exp2())
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            prev_on_ladder: true,
             stats: GradedStats::default(),
         })
     }
@@ -292,10 +311,12 @@ impl Graded {
         }
     }
 
-    /// The step the windows allow from the state's time (at most h).
-    fn mesh_step(&self, s: &State) -> f64 {
+    /// The step the windows allow from the state's time (at most h), and
+    /// whether it is a step past a predicted release (to be taken as is).
+    fn mesh_step(&self, s: &State) -> (f64, bool) {
         let (q, iq, ds) = (self.q, 1.0 / self.q, self.ds);
         let mut dt = self.h;
+        let mut past = false;
         for j in 0..self.contacts.len() {
             if !self.closed[j] {
                 continue;
@@ -312,15 +333,33 @@ impl Graded {
                 // mirror image of the onset mesh; inside its last cell,
                 // step past the predicted release so that the trial step
                 // sees it and the landing finds it
-                let cand = if sr > 1.5 * ds {
-                    r - (sr - ds).powf(q)
+                let (cand, over) = if sr > 1.5 * ds {
+                    (r - (sr - ds).powf(q), false)
                 } else {
-                    1.5 * r + 1e-3 * ds.powf(q)
+                    (1.5 * r + 1e-3 * ds.powf(q), true)
                 };
-                dt = dt.min(cand);
+                if cand < dt {
+                    (dt, past) = (cand, over);
+                }
             }
         }
-        dt
+        if !past && dt < self.h && !self.ladder.is_empty() {
+            // down to the ladder: a shorter step keeps the mesh's bound
+            let k = (RUNGS * (self.h / dt).log2()).ceil() as usize;
+            if let Some(&rung) = self.ladder.get(k) {
+                dt = rung.min(dt);
+            }
+        }
+        (dt, past)
+    }
+
+    /// A step of h is a ladder step (its modal coefficients are cached).
+    fn on_ladder(&self, h: f64) -> bool {
+        if self.ladder.is_empty() || h.is_nan() || h <= 0.0 {
+            return false;
+        }
+        let k = (RUNGS * (self.h / h).log2()).round();
+        k >= 0.0 && self.ladder.get(k as usize) == Some(&h)
     }
 
     /// Back to the start of the step.
@@ -335,7 +374,7 @@ impl Graded {
     fn trial(&mut self, model: &Model, s: &mut State, h: f64) -> Result<(), RunError> {
         self.restart(s);
         self.stats.discarded += 1;
-        self.scheme.step_of(model, s, h, self.prev)
+        self.scheme.step_of(model, s, (h, self.prev), false)
     }
 
     /// Overlap (d0, w0) at the start and (d1, w1) at the end of contact j.
@@ -397,7 +436,7 @@ impl Graded {
     pub fn step(&mut self, model: &Model, s: &mut State, t_end: f64) -> Result<(), RunError> {
         let t = s.t;
         let remaining = t_end - t;
-        let mut hi = self.mesh_step(s);
+        let (mut hi, _) = self.mesh_step(s);
         let mut last = false;
         if hi >= remaining {
             hi = remaining;
@@ -408,7 +447,8 @@ impl Graded {
             self.start_q.copy_from_slice(q);
             self.start_v.copy_from_slice(v);
         }
-        self.scheme.step_of(model, s, hi, self.prev)?;
+        let repeats = self.prev_on_ladder && self.on_ladder(hi);
+        self.scheme.step_of(model, s, (hi, self.prev), repeats)?;
         // counted like the trials; the step taken is uncounted at the end
         self.stats.discarded += 1;
         let n = self.contacts.len();
@@ -482,6 +522,7 @@ impl Graded {
         for j in 0..n {
             self.arel[j] = self.accel(s, j, Some(&self.start), hi);
         }
+        self.prev_on_ladder = self.on_ladder(hi);
         self.prev = hi;
         s.t = t_new;
         self.stats.steps += 1;

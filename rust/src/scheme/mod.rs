@@ -77,10 +77,18 @@ impl Scheme {
             (BoundaryModel::Modal(set), Method::Iterative) => {
                 Kind::Iterative(iterative::Iterative::new(model, solver, set, h))
             }
-            (BoundaryModel::Modal(set), _) => Kind::Splitting(match &dkd {
-                Some(ab) => splitting::Splitting::new_dkd(model, set, ab, h, solver.mollify),
-                None => splitting::Splitting::new(model, set, &fractions, h, solver.mollify),
-            }),
+            (BoundaryModel::Modal(set), _) => {
+                let sp = match &dkd {
+                    Some(ab) => splitting::Splitting::new_dkd(model, set, ab, h, solver.mollify),
+                    None => splitting::Splitting::new(model, set, &fractions, h, solver.mollify),
+                };
+                // the graded mesh's repeated step lengths
+                Kind::Splitting(if method.is_graded() {
+                    sp.with_cache(splitting::STAGE_CACHE_BYTES.min(model.output.max_memory / 8.0))
+                } else {
+                    sp
+                })
+            }
             (BoundaryModel::Response(b), _) => Kind::Response(Box::new(
                 // the kernel's parameters were checked when the scene compiled
                 response::Response::new(model, solver, b, h).map_err(|e| RunError::Internal {
@@ -131,15 +139,17 @@ impl Scheme {
 
     /// One step of length `h` after one of `prev`, leaving the clock and
     /// the state's time to the caller (the graded schemes' steps vary).
+    /// `repeats`: (h, prev) is a pair the caller will take again (modal
+    /// coefficients worth caching).
     pub fn step_of(
         &mut self,
         model: &Model,
         s: &mut State,
-        h: f64,
-        prev: f64,
+        (h, prev): (f64, f64),
+        repeats: bool,
     ) -> Result<(), RunError> {
         if let Kind::Splitting(sp) = &mut self.kind {
-            sp.retime(h, prev);
+            sp.retime(h, prev, repeats);
         }
         self.stages_of(model, s, h)
     }

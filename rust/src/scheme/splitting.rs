@@ -88,6 +88,7 @@ struct Block {
 
 /// One stage: its step and its coefficients (the fused kick that opens it
 /// is (tau_previous/2 + tau/2) / M).
+#[derive(Clone)]
 struct Stage {
     tau: f64,
     /// The kick pending after the stage's pass is (pending/2M) f: the
@@ -123,7 +124,18 @@ pub struct Splitting {
     /// Drift-kick-drift: the kicks' fractions (`fractions` then holds the
     /// drifts, one more).
     dkd_kicks: Option<Vec<f64>>,
+    /// Stage sets of earlier (step, previous step) pairs that the graded
+    /// mesh takes again (its steps come from a ladder of lengths), up to
+    /// `cache_entries`; whether the current set may join them; a spare set
+    /// to rebuild into.
+    cache: Vec<((f64, f64), Vec<Stage>)>,
+    cache_entries: usize,
+    timed_cacheable: bool,
+    spare: Option<Vec<Stage>>,
 }
+
+/// Bytes the graded schemes may spend on cached stage coefficients.
+pub const STAGE_CACHE_BYTES: f64 = 32e6;
 
 impl Splitting {
     pub fn new(model: &Model, set: &ModalSet, fractions: &[f64], h: f64, mollify: bool) -> Self {
@@ -240,7 +252,19 @@ impl Splitting {
             fractions: fractions.to_vec(),
             timed: (h, h),
             dkd_kicks: None,
+            cache: Vec::new(),
+            cache_entries: 0,
+            timed_cacheable: false,
+            spare: None,
         }
+    }
+
+    /// Keep up to `bytes` of stage sets for `retime` to reuse.
+    pub fn with_cache(mut self, bytes: f64) -> Self {
+        let per_set = (self.stages.len() * self.half_m.len() / LANES) as f64
+            * std::mem::size_of::<Block>() as f64;
+        self.cache_entries = (bytes / per_set.max(1.0)).floor().min(4096.0) as usize;
+        self
     }
 
     /// The drift-kick-drift composition (drifts, kicks) of `dkd`: a pass per
@@ -255,7 +279,7 @@ impl Splitting {
         let mut sp = Splitting::new(model, set, drifts, h, mollify);
         sp.dkd_kicks = Some(kicks.clone());
         sp.timed = (f64::NAN, f64::NAN);
-        sp.retime(h, h);
+        sp.retime(h, h, false);
         sp
     }
 
@@ -264,11 +288,42 @@ impl Splitting {
     /// previous step's last stage, so it depends on both. The same
     /// expressions as `new`, written into the stages in place (no
     /// allocation); a no-op when the stages already hold (h, prev).
-    pub fn retime(&mut self, h: f64, prev: f64) {
-        if self.timed == (h, prev) {
+    ///
+    /// `cacheable`: the pair will come again (ladder lengths): its set is
+    /// kept for reuse while the cache has room (allocation then, bounded).
+    pub fn retime(&mut self, h: f64, prev: f64, cacheable: bool) {
+        // drift-kick-drift stages do not depend on the step before
+        let key = if self.dkd_kicks.is_some() {
+            (h, 0.0)
+        } else {
+            (h, prev)
+        };
+        if self.timed == key {
             return;
         }
-        self.timed = (h, prev);
+        if let Some(i) = self.cache.iter().position(|(k, _)| *k == key) {
+            std::mem::swap(&mut self.stages, &mut self.cache[i].1);
+            if self.timed_cacheable {
+                self.cache[i].0 = self.timed;
+            } else {
+                let (_, old) = self.cache.swap_remove(i);
+                self.spare = Some(old);
+            }
+            self.timed = key;
+            self.timed_cacheable = true;
+            return;
+        }
+        if self.timed_cacheable && self.cache.len() < self.cache_entries {
+            let fresh = self.spare.take().unwrap_or_else(|| self.stages.clone());
+            let old = std::mem::replace(&mut self.stages, fresh);
+            self.cache.push((self.timed, old));
+        }
+        self.timed = key;
+        self.timed_cacheable = cacheable;
+        self.rebuild(h, prev);
+    }
+
+    fn rebuild(&mut self, h: f64, prev: f64) {
         let ns = self.fractions.len();
         let n = self.omega.len();
         for i in 0..ns {
