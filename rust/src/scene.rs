@@ -80,6 +80,11 @@ pub enum Method {
     Splitting,
     Splitting4,
     Adaptive,
+    /// Suzuki's 5-stage 4th-order composition on the graded event mesh
+    /// (`scheme::graded`).
+    Graded4,
+    /// Yoshida's 7-stage 6th-order composition on the graded event mesh.
+    Graded6,
 }
 
 impl Method {
@@ -89,7 +94,14 @@ impl Method {
             Method::Splitting => "splitting",
             Method::Splitting4 => "splitting4",
             Method::Adaptive => "adaptive",
+            Method::Graded4 => "graded4",
+            Method::Graded6 => "graded6",
         }
+    }
+
+    /// Steps of varying length on the graded event mesh (`scheme::graded`).
+    pub fn is_graded(self) -> bool {
+        matches!(self, Method::Graded4 | Method::Graded6)
     }
 }
 
@@ -1054,6 +1066,34 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
     let s = &scene.solver;
     let method = scene.method();
     if let Some(m) = s.method {
+        if scene.is_response() && m.is_graded() {
+            return Err(SceneError::new(
+                "solver.method",
+                format!("= \"{}\": the graded event mesh takes steps of every length, and a response boundary's kernel exists only at one uniform step; use boundary.representation = \"modes\" with this method, or leave solver.method out (a response boundary is stepped by the iterative scheme)", m.name()),
+            )
+            .with_allowed("\"iterative\""));
+        }
+        if m.is_graded() {
+            let extra = scene.chains.iter().find_map(|c| {
+                let c = c.common();
+                if c.is_damped() {
+                    Some("contact damping")
+                } else if c.pulse.is_some() || c.force_table.is_some() {
+                    Some("a force on the chain")
+                } else if c.precompression.is_some_and(|f| f > 0.0) {
+                    Some("precompression")
+                } else {
+                    None
+                }
+            });
+            if let Some(what) = extra {
+                return Err(SceneError::new(
+                    "solver.method",
+                    format!("= \"{}\": the graded event mesh is built for elastic contacts and an impulsive start, not for {what}; use \"splitting\", \"iterative\" or \"adaptive\"", m.name()),
+                )
+                .with_allowed("\"splitting\", \"iterative\", \"adaptive\""));
+            }
+        }
         if scene.is_response() && m != Method::Iterative {
             return Err(SceneError::new(
                 "solver.method",
@@ -1099,8 +1139,13 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
     only(
         "mollify",
         s.mollify.is_some(),
-        &[Method::Splitting, Method::Splitting4],
-        "the splitting methods",
+        &[
+            Method::Splitting,
+            Method::Splitting4,
+            Method::Graded4,
+            Method::Graded6,
+        ],
+        "the splitting and graded methods",
     )?;
     if s.accuracy.is_some() && s.method.is_some() {
         // what a preset chooses: the step (the tolerance for adaptive) and,

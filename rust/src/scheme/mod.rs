@@ -10,6 +10,7 @@
 //! controller, checkpoints).
 
 pub mod adaptive;
+pub mod graded;
 pub mod granules;
 pub mod iterative;
 pub mod parallel;
@@ -25,6 +26,9 @@ use crate::state::{ModalState, State};
 
 pub struct Scheme {
     kind: Kind,
+    /// Drift-kick-drift composition: (drifts, kicks) as fractions of a step
+    /// (`graded6`); None: the fused kick-drift-kick stages.
+    dkd: Option<(Vec<f64>, Vec<f64>)>,
     /// The chains' fused passes (`granules`).
     chains: granules::Granules,
     /// The step this scheme's coefficients were built for.
@@ -65,20 +69,45 @@ impl Scheme {
     pub fn new(model: &Model, solver: &Solver, method: Method, h: f64) -> Result<Scheme, RunError> {
         let fractions: Vec<f64> = match method {
             Method::Splitting4 | Method::Adaptive => splitting::yoshida().to_vec(),
+            Method::Graded4 => splitting::suzuki5().to_vec(),
+            Method::Graded6 => splitting::yoshida6().to_vec(),
             _ => splitting::STRANG.to_vec(),
         };
+        // Yoshida's 6th-order weights reach 0.16 h before and after the step
+        // in the cumulative times of their stages; as drift-kick-drift every
+        // kick lies inside the step, so a step landed on a contact event
+        // never evaluates a force on the event's far side.
+        let dkd = (method == Method::Graded6).then(|| splitting::dkd(&fractions));
         let kind = match (&model.boundary, method) {
             (BoundaryModel::Modal(set), Method::Iterative) => {
                 Kind::Iterative(iterative::Iterative::new(model, solver, set, h))
             }
-            (BoundaryModel::Modal(set), _) => Kind::Splitting(splitting::Splitting::new(
-                model,
-                set,
-                &fractions,
-                h,
-                solver.mollify,
-                solver.threads,
-            )),
+            (BoundaryModel::Modal(set), _) => {
+                let sp = match &dkd {
+                    Some(ab) => splitting::Splitting::new_dkd(
+                        model,
+                        set,
+                        ab,
+                        h,
+                        solver.mollify,
+                        solver.threads,
+                    ),
+                    None => splitting::Splitting::new(
+                        model,
+                        set,
+                        &fractions,
+                        h,
+                        solver.mollify,
+                        solver.threads,
+                    ),
+                };
+                // the graded mesh's repeated step lengths
+                Kind::Splitting(if method.is_graded() {
+                    sp.with_cache(splitting::STAGE_CACHE_BYTES.min(model.output.max_memory / 8.0))
+                } else {
+                    sp
+                })
+            }
             (BoundaryModel::Response(b), _) => Kind::Response(Box::new(
                 // the kernel's parameters were checked when the scene compiled
                 response::Response::new(model, solver, b, h).map_err(|e| RunError::Internal {
@@ -89,6 +118,7 @@ impl Scheme {
         };
         Ok(Scheme {
             kind,
+            dkd,
             chains: granules::Granules::new(model),
             h,
             t0: 0.0,
@@ -140,6 +170,65 @@ impl Scheme {
 
     pub fn step(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
         let h = self.h;
+        let t_new = self.t0 + (self.n + 1) as f64 * h;
+        self.stages_of(model, s, h, t_new)?;
+        self.n += 1;
+        s.t = t_new;
+        Ok(())
+    }
+
+    /// One step of length `h` after one of `prev`, leaving the clock and
+    /// the state's time to the caller (the graded schemes' steps vary).
+    /// `repeats`: (h, prev) is a pair the caller will take again (modal
+    /// coefficients worth caching).
+    pub fn step_of(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        (h, prev): (f64, f64),
+        repeats: bool,
+    ) -> Result<(), RunError> {
+        if let Kind::Splitting(sp) = &mut self.kind {
+            sp.retime(h, prev, repeats);
+        }
+        self.stages_of(model, s, h, s.t + h)
+    }
+
+    /// The scheme's own modal pair, in place (the graded schemes' trial
+    /// steps start again from a saved one).
+    pub fn pair_mut(&mut self) -> Option<(&mut Vec<f64>, &mut Vec<f64>)> {
+        match &mut self.kind {
+            Kind::Splitting(sp) => Some(sp.pair_mut()),
+            _ => None,
+        }
+    }
+
+    /// The stages of one step of length `h` ending at `t_new` (the drive
+    /// forces' time; the state's clock is the caller's).
+    fn stages_of(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        h: f64,
+        t_new: f64,
+    ) -> Result<(), RunError> {
+        if let Some((drifts, kicks)) = &self.dkd {
+            let passes = drifts.len();
+            for (pass, &fraction) in drifts.iter().enumerate() {
+                let kick = pass.checked_sub(1).map(|i| kicks[i] * h);
+                let drift = match &self.kind {
+                    Kind::Splitting(sp) => sp.tau(pass),
+                    _ => fraction * h,
+                };
+                self.chains.kick_drift(s, kick, drift, pass + 1 == passes);
+                match &mut self.kind {
+                    Kind::Verlet(_) => self.chains.rigid_contacts(s),
+                    kind => boundary_contacts(kind, model, s, pass)?,
+                }
+            }
+            self.chains.finish(s, 0.0);
+            return Ok(());
+        }
         let stages = match &self.kind {
             Kind::Iterative(_) | Kind::Response(_) => 1,
             Kind::Splitting(sp) => sp.stages(),
@@ -172,7 +261,6 @@ impl Scheme {
             prev = Some(tau);
             t_stage += tau;
         }
-        let t_new = self.t0 + (self.n + 1) as f64 * h;
         if extra {
             self.drive_at(model, t_new);
         }
@@ -180,8 +268,6 @@ impl Scheme {
         if let Some(d) = &self.damping {
             d.finish(model, s);
         }
-        self.n += 1;
-        s.t = t_new;
         Ok(())
     }
 
