@@ -48,6 +48,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import granrs
+from granrs import plots
 from granrs.sweep import sweep_tables
 
 NAME = "boundaries"
@@ -120,9 +121,17 @@ def point_impedances() -> dict[str, float]:
 
 
 def figure(partition: pl.DataFrame, energy: pl.DataFrame, eps: float, path: Path) -> None:
-    fig = Figure(figsize=(12, 4.4), constrained_layout=True)
+    with plots.journal_style():
+        _figure(partition, energy, eps, path)
+
+
+def _figure(partition: pl.DataFrame, energy: pl.DataFrame, eps: float, path: Path) -> None:
+    fig = Figure(figsize=(12, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
-    ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.3]})
+    grid = fig.add_gridspec(2, 2, width_ratios=[1, 1.3])
+    ax1 = fig.add_subplot(grid[:, 0])
+    ax2 = fig.add_subplot(grid[0, 1])
+    ax3 = fig.add_subplot(grid[1, 1], sharex=ax2)
     labels = partition["label"].to_list()
     x = np.arange(len(labels))
     bottom = np.zeros(len(labels))
@@ -134,24 +143,40 @@ def figure(partition: pl.DataFrame, energy: pl.DataFrame, eps: float, path: Path
         values = partition[column].fill_null(0.0).to_numpy()
         ax1.bar(x, values, bottom=bottom, color=color, label=name, width=0.6)
         bottom += values
+    # the transmitted fraction of each boundary, above its bar
     for i, row in enumerate(partition.iter_rows(named=True)):
-        ax1.text(i, 1.02, f"T = {row['transmitted_fraction']:.3f}", ha="center", fontsize=8)
+        ax1.text(i, 1.02, f"{row['transmitted_fraction']:.3f}", ha="center", fontsize=9)
     ax1.set_xticks(x, labels)
-    ax1.set_ylim(0, 1.12)
+    ax1.set_ylim(0, 1.1)
     ax1.set_ylabel("fraction of $E_{in}$ at $t_{end}$")
-    ax1.set_title(f"energy partition, 20-granule dimer eps = {eps:g}")
-    ax1.legend(fontsize=8, loc="lower right")
-    colors = dict(zip(BOUNDARIES, ("k", "0.6", "C2", "C3", "C4")))
+    ax1.set_title(f"energy partition (transmitted fraction above each bar)\n20-granule dimer, eps = {eps:g}")
+    # below the bars, so that it hides none of them
+    ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, frameon=False)
+
+    # wall and free end have no boundary energy: one line at 0 stands for
+    # both; in the chain panel the free end's constant 1 is drawn dotted so
+    # that the wall's rebound stays visible over it
+    colors = dict(zip(BOUNDARIES, ("k", "0.55", "C2", "C3", "C4")))
+    styles = {"free": {"ls": ":", "lw": 2.0}}
     for label in labels:
         rows = energy.filter(pl.col("label") == label).sort("t")
         e_in = float(rows["total"][0])
         chain = (rows["chain_kinetic"] + rows["chain_potential"]) / e_in
-        ax2.plot(rows["t"], rows["boundary"] / e_in, color=colors[label], lw=1.4, label=label)
-        ax2.plot(rows["t"], chain, color=colors[label], lw=0.9, ls="--")
-    ax2.set_xlabel("t")
-    ax2.set_ylabel("fraction of $E_{in}$")
-    ax2.set_title("boundary energy (solid) and chain energy (dashed) in time")
-    ax2.legend(fontsize=8, loc="center right")
+        style = {"color": colors[label], "lw": 1.4, **styles.get(label, {})}
+        if label == "wall":
+            ax2.plot(rows["t"], rows["boundary"] / e_in, color="k", lw=1.4, label="wall, free (no boundary energy)")
+        elif label != "free":
+            ax2.plot(rows["t"], rows["boundary"] / e_in, label=label, **style)
+        ax3.plot(rows["t"], chain, label=label, **style)
+    ax2.set_ylabel("boundary energy / $E_{in}$")
+    ax2.set_title("boundary energy in time")
+    ax2.tick_params(labelbottom=False)
+    ax3.set_xlabel("t (scaled)")
+    ax3.set_ylabel("chain energy / $E_{in}$")
+    ax3.set_title("chain energy (kinetic + inter-granule potential) in time")
+    for ax in (ax2, ax3):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.savefig(path, dpi=110)
 
 

@@ -7,10 +7,13 @@ an interactive session and works without a display.
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import matplotlib as mpl
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -18,7 +21,30 @@ from matplotlib.ticker import MaxNLocator
 
 from .result import Result
 
-__all__ = ["energy_partition", "spacetime", "write_figures"]
+__all__ = ["JOURNAL_RC", "energy_partition", "journal_style", "spacetime", "write_figures"]
+
+#: Font sizes (points at the saved size) for every figure granrs and its
+#: studies write: nothing below 9 pt, so a figure printed at its own size
+#: reads like the text beside it.
+JOURNAL_RC: dict[str, Any] = {
+    "font.size": 10,
+    "axes.titlesize": 10,
+    "axes.labelsize": 10,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+    "legend.fontsize": 9,
+    "legend.title_fontsize": 9,
+    "figure.titlesize": 11,
+}
+
+
+@contextlib.contextmanager
+def journal_style() -> Iterator[None]:
+    """Draw figures created inside this block with :data:`JOURNAL_RC`
+    (fonts are fixed when an artist is created, so the whole figure is
+    built inside it)."""
+    with mpl.rc_context(JOURNAL_RC):
+        yield
 
 _ENERGY_CURVES = (
     ("chain_kinetic", "chain kinetic"),
@@ -58,6 +84,11 @@ def energy_partition(result: Result, path: str | os.PathLike[str]) -> Path | Non
     normalised = isinstance(e_in, (int, float)) and e_in > 0
     scale = float(e_in) if normalised and e_in is not None else 1.0
     t = energy["t"].to_numpy()
+    with journal_style():
+        return _energy_figure(result, energy, t, scale, normalised, path)
+
+
+def _energy_figure(result: Result, energy: Any, t: Any, scale: float, normalised: bool, path: Any) -> Path:
     fig = Figure(figsize=(7.0, 4.2), layout="constrained")
     ax = fig.add_subplot()
     for column, label in _ENERGY_CURVES:
@@ -65,11 +96,13 @@ def energy_partition(result: Result, path: str | os.PathLike[str]) -> Path | Non
             style: dict[str, Any] = {"color": "black", "linewidth": 1.0, "linestyle": "--"} if column == "total" else {}
             ax.plot(t, energy[column].to_numpy() / scale, label=label, **style)
     ax.set_xlabel(_time_label(result))
-    ax.set_ylabel("E / E_in" if normalised else "E")
+    units = result.stats.get("units")
+    raw = "E (J)" if units == "si" else "E (scaled)" if units == "scaled" else "E"
+    ax.set_ylabel("E / E_in" if normalised else raw)
     ax.set_title(_title(result, "energy partition"))
     ax.grid(alpha=0.3)
     # Outside the axes: inside, it would hide the total line at 1.
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return _save(fig, path)
 
 
@@ -100,6 +133,13 @@ def spacetime(result: Result, path: str | os.PathLike[str], chain: int = 0) -> P
     limit = float(np.nanmax(np.abs(values))) if np.isfinite(values).any() else 1.0
     limit = limit if limit > 0 else 1.0
 
+    with journal_style():
+        return _spacetime_figure(result, times, grid, values, limit, label, chain, path)
+
+
+def _spacetime_figure(
+    result: Result, times: Any, grid: Any, values: Any, limit: float, label: str, chain: int, path: Any
+) -> Path:
     fig = Figure(figsize=(7.0, 4.2), layout="constrained")
     ax = fig.add_subplot()
     half = 0.5 * (times[1] - times[0]) if times.size > 1 else 0.5
@@ -113,7 +153,7 @@ def spacetime(result: Result, path: str | os.PathLike[str], chain: int = 0) -> P
         vmax=limit,
         extent=(float(times[0]) - half, float(times[-1]) + half, -0.5, grid.shape[0] - 0.5),
     )
-    fig.colorbar(image, ax=ax, label=label)
+    fig.colorbar(image, ax=ax, label=f"{label} (dimensionless)")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(_time_label(result))
     ax.set_ylabel("granule (0 = struck, last touches the boundary)")
