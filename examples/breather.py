@@ -40,6 +40,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 import granrs
+from granrs import plots
 from granrs.metrics import localized_energy
 
 NAME = "breather"
@@ -126,6 +127,19 @@ def figure(
     eps: float,
     path: Path,
 ) -> None:
+    with plots.journal_style():
+        _figure(sweep, res, wall, energy_map, spec, eps, path)
+
+
+def _figure(
+    sweep: pl.DataFrame,
+    res: granrs.Result,
+    wall: granrs.Result,
+    energy_map: pl.DataFrame,
+    spec: tuple[np.ndarray, np.ndarray, np.ndarray],
+    eps: float,
+    path: Path,
+) -> None:
     s, sw = res.summary, wall.summary
     e_in = s["e_in"]
     fig = Figure(figsize=(12, 8.2), constrained_layout=True)
@@ -147,10 +161,15 @@ def figure(
         label="mean $E_{loc}$ after the primary pulse",
     )
     ax2.set_ylabel("mean $E_{loc}$ after the primary pulse (% of $E_{in}$)", color="C1")
-    ax.axvline(eps, color="k", lw=0.8, ls="--")
+    ax.axvline(eps, color="k", lw=0.8, ls="--", label=f"the detailed case, eps = {eps:g}")
     ax.set_title("which mass ratios trap energy at the interface (membrane)")
-    ax.legend(loc="upper left", fontsize=8)
-    ax2.legend(loc="upper right", fontsize=8)
+    # one legend for both axes, on the twin (drawn last) in headroom above
+    # both curves, so it covers neither
+    handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+    for a in (ax, ax2):
+        low, high = a.get_ylim()
+        a.set_ylim(low, low + 1.3 * (high - low))
+    ax2.legend(handles=handles, loc="upper left")
 
     ax = axes[0, 1]
     it = res.interface
@@ -171,14 +190,14 @@ def figure(
         label="$E_{loc}$, eps = 1 on a wall (rebound)",
     )
     tp, life = s["breather_t_primary"], s["breather_lifetime"]
-    ax.axvline(tp, color="k", lw=0.8, ls=":")
-    ax.axvspan(tp, tp + life, color="C3", alpha=0.08, label=f"lifetime {life:.1f}")
+    ax.axvline(tp, color="k", lw=0.8, ls=":", label="end of the primary pulse")
+    ax.axvspan(tp, tp + life, color="C3", alpha=0.08, label=f"lifetime {life:.1f} (scaled time)")
     ax.set_ylim(1e-4, 1.5)
     ax.set_xlim(0, float(it["t"].max()))
-    ax.set_xlabel("t")
+    ax.set_xlabel("t (scaled)")
     ax.set_ylabel("fraction of $E_{in}$")
     ax.set_title(f"eps = {eps:g} on the membrane: localised energy in time")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(loc="upper right")
 
     ax = axes[1, 0]
     wide = energy_map.pivot(on="granule", index="t", values="energy").sort("t")
@@ -191,15 +210,15 @@ def figure(
     ax.axvline(tp + life, color="w", lw=0.8, ls=":")
     ax.set_yticks(rows)
     ax.set_xlim(10, 90)
-    ax.set_xlabel("t")
+    ax.set_xlabel("t (scaled)")
     ax.set_ylabel("granule (19 touches the membrane)")
-    ax.set_title("energy of each of the last ten granules / $E_{in}$ (log)")
-    fig.colorbar(ax.collections[0], ax=ax, fraction=0.04)
+    ax.set_title("energy of each of the last ten granules\n(dotted: primary pulse end, lifetime end)")
+    fig.colorbar(ax.collections[0], ax=ax, label="granule energy / $E_{in}$")
 
     ax = axes[1, 1]
     centres, freqs, power = spec
     keep = freqs <= 1.5
-    ax.pcolormesh(
+    image = ax.pcolormesh(
         centres,
         freqs[keep],
         (power[:, keep] / power.max()).T,
@@ -213,14 +232,15 @@ def figure(
             color="w",
             lw=0.8,
             ls="--",
-            label=f"breather frequency {s['breather_frequency']:.3f}",
+            label=f"breather frequency {s['breather_frequency']:.3f} (cycles / scaled time)",
         )
-        ax.legend(fontsize=8, loc="upper right")
-    ax.axvline(tp, color="w", lw=0.8, ls=":")
+    ax.axvline(tp, color="w", lw=0.8, ls=":", label="primary pulse end, lifetime end")
     ax.axvline(tp + life, color="w", lw=0.8, ls=":")
+    ax.legend(loc="upper right", facecolor="0.25", labelcolor="w", framealpha=0.9)
     ax.set_xlim(10, 90)
-    ax.set_xlabel("t (window centre)")
-    ax.set_ylabel("frequency (cycles per time unit)")
+    ax.set_xlabel("t, window centre (scaled)")
+    ax.set_ylabel("frequency (cycles per scaled time unit)")
+    fig.colorbar(image, ax=ax, label="power / its maximum")
     ax.set_title("spectrogram of the last two granules' velocities")
     fig.savefig(path, dpi=100)
 
