@@ -37,10 +37,10 @@ from matplotlib.figure import Figure
 import granrs
 
 try:
-    from granrs import chains, spectra
+    from granrs import chains, plots, spectra
 except ImportError:  # an installed package that predates these modules
     granrs.__path__.append(str(Path(__file__).resolve().parents[1] / "python" / "granrs"))
-    from granrs import chains, spectra
+    from granrs import chains, plots, spectra
 
 NAME = "scattering_spectra"
 SNAPSHOT_TIMES = (40.0, 80.0, 120.0)
@@ -193,84 +193,87 @@ def main(argv: list[str] | None = None) -> int:
     }
 
     # -- figure ---------------------------------------------------------------
-    fig = Figure(figsize=(12.0, 7.4))
-    FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2, 3, hspace=0.35, wspace=0.3, left=0.06, right=0.97, top=0.9, bottom=0.08)
-    vmax = max(np.abs(spectra.snapshot(res, t)[3]).max() for t in SNAPSHOT_TIMES)
-    circle = np.linspace(0, 2 * np.pi, 200)
-    for k, t in enumerate(SNAPSHOT_TIMES):
-        ax = fig.add_subplot(grid[0, k])
-        ts, xs, ys, w = spectra.snapshot(res, t)
-        im = ax.imshow(w.T, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="RdBu_r", vmin=-vmax, vmax=vmax)
-        r = c * (ts - t_onset)
-        ax.plot(centre[0] + r * np.cos(circle), centre[1] + r * np.sin(circle), "k:", lw=0.8)
-        ax.set_xlim(xs[0], xs[-1])
-        ax.set_ylim(ys[0], ys[-1])
-        ax.set_title(f"w(x, y), t = {ts:.0f}", fontsize=9)
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
-        fig.colorbar(im, ax=ax, shrink=0.85)
-    fig.axes[0].text(0.02, 0.02, "dotted: r = c (t - t_onset)", transform=fig.axes[0].transAxes, fontsize=7)
+    with plots.journal_style():
+        fig = Figure(figsize=(13.0, 8.4), layout="constrained")
+        FigureCanvasAgg(fig)
+        # room between a colour bar's label and the next panel's axis label
+        fig.get_layout_engine().set(wspace=0.08)
+        grid = fig.add_gridspec(2, 3)
+        vmax = max(np.abs(spectra.snapshot(res, t)[3]).max() for t in SNAPSHOT_TIMES)
+        circle = np.linspace(0, 2 * np.pi, 200)
+        for k, t in enumerate(SNAPSHOT_TIMES):
+            ax = fig.add_subplot(grid[0, k])
+            ts, xs, ys, w = spectra.snapshot(res, t)
+            im = ax.imshow(w.T, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="RdBu_r", vmin=-vmax, vmax=vmax)
+            r = c * (ts - t_onset)
+            ax.plot(centre[0] + r * np.cos(circle), centre[1] + r * np.sin(circle), "k:", lw=0.8)
+            ax.set_xlim(xs[0], xs[-1])
+            ax.set_ylim(ys[0], ys[-1])
+            ax.set_title(f"membrane displacement at t = {ts:.0f}")
+            ax.set_xlabel("x (scaled)")
+            ax.set_ylabel("y (scaled)")
+            fig.colorbar(im, ax=ax, shrink=0.85, label="w (scaled)")
+        fig.axes[0].text(0.03, 0.03, "dotted: r = c (t - t_onset)", transform=fig.axes[0].transAxes, fontsize=9)
 
-    ax = fig.add_subplot(grid[1, 0])
-    kr = np.hypot(KX, KY)
-    sel = A_pred > 1e-4 * A_pred.max()
-    k_line = np.linspace(1e-3, kr[sel].max(), 1500)
-    pred_line = radial_prediction(res, t_last, k_line)
-    ax.semilogy(k_line, pred_line, "-", lw=0.7, color="C3", label="modal prediction from the recorded F(t)")
-    ax.semilogy(kr[sel], A[sel], ".", ms=2.5, color="k", label="measured |FFT| (folded), odd (m, n)")
-    ax.set_ylim(A[sel].min() * 0.3, A.max() * 2)
-    ax.set_xlabel("kappa = |(kx, ky)|")
-    ax.set_ylabel("spatial spectrum")
-    ax.set_title(f"spatial spectrum of the snapshot t = {t_last:.0f}", fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+        ax = fig.add_subplot(grid[1, 0])
+        kr = np.hypot(KX, KY)
+        sel = A_pred > 1e-4 * A_pred.max()
+        k_line = np.linspace(1e-3, kr[sel].max(), 1500)
+        pred_line = radial_prediction(res, t_last, k_line)
+        ax.semilogy(k_line, pred_line, "-", lw=0.7, color="C3", label="modal prediction from F(t)")
+        ax.semilogy(kr[sel], A[sel], ".", ms=2.5, color="k", label="measured, odd (m, n)")
+        ax.set_ylim(A[sel].min() * 0.3, A.max() * 60)  # headroom for the legend
+        ax.set_xlabel(r"$\kappa = |(k_x, k_y)|$ (rad / scaled length)")
+        ax.set_ylabel("|FFT of w| (scaled)")
+        ax.set_title(f"spatial spectrum of the snapshot t = {t_last:.0f}")
+        ax.legend(loc="upper right")
 
-    ax = fig.add_subplot(grid[1, 1])
-    ts = spectra.snapshot(res, SNAPSHOT_TIMES[1])[0]
-    kx2, ky2, A2 = spectra.spatial_spectrum(res, SNAPSHOT_TIMES[1], fold=True)
-    # A centred load excites odd (m, n) only: show those bins.
-    rows_, cols_ = A2.max(axis=1) > 1e-9 * A2.max(), A2.max(axis=0) > 1e-9 * A2.max()
-    rows_ &= kx2 <= 1.2
-    cols_ &= ky2 <= 1.2
-    ax.pcolormesh(
-        kx2[rows_],
-        ky2[cols_],
-        A2[np.ix_(rows_, cols_)].T + 1e-300,
-        norm=LogNorm(vmin=A2.max() * 1e-4, vmax=A2.max()),
-        cmap="magma",
-        shading="nearest",
-    )
-    ax.set_aspect("equal")
-    ax.set_xlabel("kx")
-    ax.set_ylabel("ky")
-    ax.set_title(f"|FFT| (folded) of the snapshot t = {ts:.0f}", fontsize=9)
+        ax = fig.add_subplot(grid[1, 1])
+        ts = spectra.snapshot(res, SNAPSHOT_TIMES[1])[0]
+        kx2, ky2, A2 = spectra.spatial_spectrum(res, SNAPSHOT_TIMES[1], fold=True)
+        # A centred load excites odd (m, n) only: show those bins.
+        rows_, cols_ = A2.max(axis=1) > 1e-9 * A2.max(), A2.max(axis=0) > 1e-9 * A2.max()
+        rows_ &= kx2 <= 1.2
+        cols_ &= ky2 <= 1.2
+        image = ax.pcolormesh(
+            kx2[rows_],
+            ky2[cols_],
+            A2[np.ix_(rows_, cols_)].T + 1e-300,
+            norm=LogNorm(vmin=A2.max() * 1e-4, vmax=A2.max()),
+            cmap="magma",
+            shading="nearest",
+        )
+        ax.set_xlabel("$k_x$ (rad / scaled length)")
+        ax.set_ylabel("$k_y$ (rad / scaled length)")
+        ax.set_title(f"|FFT| (folded) of the snapshot t = {ts:.0f}")
+        fig.colorbar(image, ax=ax, shrink=0.85, label="|FFT of w| (scaled)")
 
-    ax = fig.add_subplot(grid[1, 2])
-    shown = power.max(axis=0) > 1e-9 * power.max()  # odd-m columns (centred load)
-    pmax = power.max()
-    ax.pcolormesh(
-        kappa[shown],
-        omega,
-        power[:, shown] + 1e-300,
-        norm=LogNorm(vmin=pmax * 1e-6, vmax=pmax),
-        cmap="viridis",
-        shading="nearest",
-    )
-    kline = np.linspace(0, kappa.max(), 400)
-    ax.plot(kline, spectra.dispersion(kline, sc), "w--", lw=1.0, label="omega^2 = c^2 kappa^2 + k_f/rho")
-    ax.plot(kk, w_peak, "r.", ms=3, label="ridge (max power per kappa)")
-    ax.set_xlim(0, 1.3)
-    ax.set_ylim(0, 1.5)
-    ax.set_xlabel("kappa (along x)")
-    ax.set_ylabel("omega")
-    ax.set_title("f-k power, line y = 100 through the contact", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left")
-    fig.suptitle(
-        f"reference scene: dimer eps = 0.5 on the membrane (c = {c:g}, sqrt(k_f/rho) = {omega0:g}), "
-        f"{res.summary['modes']} modes",
-        fontsize=10,
-    )
-    fig.savefig(out / f"{NAME}.png", dpi=80)
+        ax = fig.add_subplot(grid[1, 2])
+        shown = power.max(axis=0) > 1e-9 * power.max()  # odd-m columns (centred load)
+        pmax = power.max()
+        image = ax.pcolormesh(
+            kappa[shown],
+            omega,
+            power[:, shown] + 1e-300,
+            norm=LogNorm(vmin=pmax * 1e-6, vmax=pmax),
+            cmap="viridis",
+            shading="nearest",
+        )
+        kline = np.linspace(0, kappa.max(), 400)
+        ax.plot(kline, spectra.dispersion(kline, sc), "w--", lw=1.0, label=r"$\omega^2 = c^2 \kappa^2 + k_f/\rho$")
+        ax.plot(kk, w_peak, "r.", ms=3, label="ridge (max power per kappa)")
+        ax.set_xlim(0, 1.3)
+        ax.set_ylim(0, 1.5)
+        ax.set_xlabel(r"$\kappa$ along x (rad / scaled length)")
+        ax.set_ylabel(r"$\omega$ (rad / scaled time)")
+        ax.set_title("f-k power, line y = 100 through the contact")
+        ax.legend(loc="upper left", facecolor="0.25", labelcolor="w", framealpha=0.9)
+        fig.colorbar(image, ax=ax, shrink=0.85, label="power (scaled)")
+        fig.suptitle(
+            f"reference scene: dimer eps = 0.5 on the membrane (c = {c:g}, sqrt(k_f/rho) = {omega0:g}), "
+            f"{res.summary['modes']} modes",
+        )
+        fig.savefig(out / f"{NAME}.png", dpi=90)
 
     numbers["script_seconds"] = time.perf_counter() - started
     (out / "numbers.json").write_text(json.dumps(numbers, indent=2) + "\n", encoding="utf-8")
