@@ -42,6 +42,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import granrs
+from granrs import plots
 
 NAME = "foundation_sweep"
 KF = "boundary.foundation"
@@ -59,7 +60,12 @@ def local_slopes(kf: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def figure(res: pl.DataFrame, zero: dict[float, float], kstar: dict[float, float], error: float, path: Path) -> None:
-    fig = Figure(figsize=(11, 4.2), constrained_layout=True)
+    with plots.journal_style():
+        _figure(res, zero, kstar, error, path)
+
+
+def _figure(res: pl.DataFrame, zero: dict[float, float], kstar: dict[float, float], error: float, path: Path) -> None:
+    fig = Figure(figsize=(11, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(1, 2, sharex=True)
     for i, eps in enumerate(zero):
@@ -68,18 +74,22 @@ def figure(res: pl.DataFrame, zero: dict[float, float], kstar: dict[float, float
         ax1.loglog(rows["k_f"], rows["residual_fraction"], "o-", ms=3, color=color, label=f"eps = {eps:g}")
         ax1.axhline(zero[eps], color=color, lw=0.6, ls=":")
         ax1.axvline(kstar[eps], color=color, lw=0.6, ls="--")
-        ax2.semilogx(rows["k_f"], rows["slope"], "o-", ms=3, color=color, label=f"eps = {eps:g}")
+        ax2.semilogx(rows["k_f"], rows["slope"], "o-", ms=3, color=color)
     ax1.axhspan(res["residual_fraction"].min() / 3, error, color="0.85", zorder=0, label="below the runs' energy error")
-    ax1.set_xlabel("foundation stiffness $k_f$")
+    # the marked lines, one entry each (their colour is the mass ratio's)
+    ax1.plot([], [], color="0.3", lw=0.8, ls=":", label="residual at $k_f = 0$ (colour: eps)")
+    ax1.plot([], [], color="0.3", lw=0.8, ls="--", label=r"$k_f^* = \rho\,(\pi / t_c)^2$ (colour: eps)")
+    ax1.set_xlabel("foundation stiffness $k_f$ (scaled)")
     ax1.set_ylabel("residual boundary energy / $E_{in}$")
-    ax1.set_title("membrane energy at $t_{end}$ (dotted: $k_f = 0$; dashed: $k_f^*$)")
-    ax1.legend(fontsize=8)
-    ax2.axhline(-1.0, color="0.4", lw=0.8, ls="--", label="$E \\propto 1/k_f$")
+    ax1.set_title("membrane energy at $t_{end}$")
+    ax2.axhline(-1.0, color="0.4", lw=0.8, ls="-.", label="slope -1: $E \\propto 1/k_f$")
     ax2.axhline(0.0, color="0.7", lw=0.6)
-    ax2.set_xlabel("foundation stiffness $k_f$")
+    ax2.set_xlabel("foundation stiffness $k_f$ (scaled)")
     ax2.set_ylabel("local slope d ln E / d ln $k_f$")
     ax2.set_title("how inverse: the local log-log slope")
-    ax2.legend(fontsize=8)
+    # below the panels, where they cover no data
+    handles = ax1.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3)
     fig.savefig(path, dpi=110)
 
 

@@ -47,6 +47,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import granrs
+from granrs import plots
 
 NAME = "mass_ratio_sweep"
 KEY = "chains.0.mass_ratio"
@@ -140,33 +141,41 @@ def parabola_vertex(x: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]
 
 
 def figure(membrane: pl.DataFrame, coarse: pl.DataFrame, fine: pl.DataFrame, extrema: pl.DataFrame, path: Path) -> None:
-    fig = Figure(figsize=(11, 4.2), constrained_layout=True)
+    with plots.journal_style():
+        _figure(membrane, coarse, fine, extrema, path)
+
+
+def _figure(membrane: pl.DataFrame, coarse: pl.DataFrame, fine: pl.DataFrame, extrema: pl.DataFrame, path: Path) -> None:
+    fig = Figure(figsize=(11, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(1, 2, sharex=True)
     m = membrane.filter(pl.col("error").is_null()).sort(KEY)
     ax1.plot(m[KEY], m["transmitted_fraction"], "o-", ms=2.5, label="transmitted (membrane at $t_{end}$)")
     ax1.plot(m[KEY], m["reflected_fraction"], "s-", ms=2.5, label="reflected (chain at $t_{end}$)")
-    ax1.plot(m[KEY], m["interface_fraction"], ":", color="0.5", label="interface potential")
+    ax1.plot(m[KEY], m["interface_fraction"], ":", color="0.5", label="interface potential at $t_{end}$")
     ax1.set_xlabel(r"mass ratio $\varepsilon = m_L/m_H$")
     ax1.set_ylabel("fraction of $E_{in}$")
     ax1.set_title("20-granule dimer on the membrane (reference scene)")
     ax1.set_ylim(0, 1)
-    ax1.legend(fontsize=8, loc="upper center")
     c = coarse.sort(KEY)
-    ax2.plot(c[KEY], c["attenuation_ratio"], "-", color="C2", lw=1.2, label="coarse (0.01)")
+    ax2.plot(c[KEY], c["attenuation_ratio"], "-", color="C2", lw=1.2, label="R, coarse grid (step 0.01)")
     if fine.height:
         f = fine.sort(KEY)
-        ax2.plot(f[KEY], f["attenuation_ratio"], ".", color="C2", ms=2, label="refined (0.001)")
+        ax2.plot(f[KEY], f["attenuation_ratio"], ".", color="C2", ms=3, label="R, refined grid (step 0.001)")
     for kind, marker, color in (("anti-resonance", "^", "C3"), ("resonance", "v", "C0")):
         rows = extrema.filter(pl.col("kind") == kind)
-        ax2.plot(rows["eps"], rows["ratio"], marker, color=color, ms=7, label=kind + "s", ls="none")
-        for e in rows["eps"]:
+        ax2.plot(rows["eps"], rows["ratio"], marker, color=color, ms=7, label=f"chain's {kind}s", ls="none")
+        for i, e in enumerate(rows["eps"]):
             for ax in (ax1, ax2):
-                ax.axvline(e, color=color, lw=0.6, ls="--", alpha=0.6)
+                # one legend entry per kind for the dashed lines of both panels
+                name = f"eps of a chain {kind} (dashed)" if i == 0 and ax is ax1 else None
+                ax.axvline(e, color=color, lw=0.6, ls="--", alpha=0.6, label=name)
     ax2.set_xlabel(r"mass ratio $\varepsilon$")
-    ax2.set_ylabel(f"$R = A_{{{FAR_CELL}}} / A_{{{NEAR_CELL}}}$ (leading-pulse force)")
+    ax2.set_ylabel(f"$R = A_{{{FAR_CELL}}} / A_{{{NEAR_CELL}}}$ (leading-pulse force ratio)")
     ax2.set_title(f"{CHAIN_GRANULES}-granule dimer, free end: pulse attenuation")
-    ax2.legend(fontsize=8, loc="lower left")
+    # below the panels, where they cover no data
+    handles = ax1.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3)
     fig.savefig(path, dpi=110)
 
 
