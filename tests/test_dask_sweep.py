@@ -60,6 +60,7 @@ def test_dask_sweep_gives_the_local_table(client, tmp_path: Path) -> None:  # ty
     errors = remote["error"].to_list()
     assert [e is None for e in errors] == [True, True, True, False] * 2
     assert all(e.startswith("refused") and "mass_ratio" in e for e in errors if e is not None)
+    assert remote["status"].to_list() == ["ok", "ok", "ok", "refused"] * 2
 
     # the workers wrote each point's tables; summary.parquet is the table
     on_disk = pl.read_parquet(tmp_path / "dask" / "summary.parquet")
@@ -81,3 +82,21 @@ def test_a_point_that_fails_on_a_worker_is_a_row(client) -> None:  # type: ignor
     errors = table["error"].to_list()
     assert errors[0] is None
     assert errors[1].startswith("failed") and "max_energy_error" in errors[1]
+    assert table["status"].to_list() == ["ok", "failed"]
+
+
+def test_run_point_outcome_pickles_back_from_a_worker(client) -> None:  # type: ignore[no-untyped-def]
+    from granrs.sweep import PointOutcome, run_point
+
+    scene = granrs.Scene.from_dict(small_scene())
+    bad = small_scene()
+    bad.setdefault("solver", {})["max_energy_error"] = 1e-14
+    ok, failed = client.gather(
+        [
+            client.submit(run_point, scene.to_json(), pure=False),
+            client.submit(run_point, granrs.Scene.from_dict(bad).to_json(), pure=False),
+        ]
+    )
+    assert isinstance(ok, PointOutcome) and ok.ok and ok.summary is not None and ok.summary["e_in"] > 0
+    assert isinstance(failed, PointOutcome) and failed.status == "failed" and failed.exception == "RunError"
+    assert failed.reason == "energy_bound" and failed.error is not None and failed.error.startswith("failed: ")

@@ -311,6 +311,7 @@ def test_sweep_failed_points_are_rows_and_run_again(tmp_path: Path) -> None:
     errors = table["error"].to_list()
     assert errors[0] is None
     assert errors[1].startswith("failed") and "max_energy_error" in errors[1]
+    assert table["status"].to_list() == ["ok", "failed"]
     assert (out / "points" / "0" / "summary.json").is_file()
     assert not (out / "points" / "1" / "summary.json").exists()
     assert pl.read_parquet(out / "summary.parquet")["error"].to_list() == errors
@@ -487,5 +488,7 @@ def test_sweep_grid_and_an_invalid_point() -> None:
     assert errors[0] is None and errors[1] is None
     assert errors[2] is not None and "mass_ratio" in errors[2] and errors[2].startswith("refused")
     assert errors[3] is not None and "mass_ratio" in errors[3]
+    assert table["status"].to_list() == ["ok", "ok", "refused", "refused"]
+    assert table.columns[-2:] == ["status", "error"]
     assert table["e_in"][1] == pytest.approx(4 * table["e_in"][0])
     assert table["e_in"][2] is None

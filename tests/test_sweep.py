@@ -114,3 +114,40 @@ def test_a_misspelt_swept_key_is_refused_before_any_point_runs(tmp_path: Path) -
     with pytest.raises(granrs.SceneError, match="value -2.0"):
         check_sweep(small_scene(), values)
     check_sweep(small_scene(), {"chains.0.mass_ratio": [0.5, 0.6]})
+
+
+def test_run_point_returns_a_typed_outcome() -> None:
+    from granrs.sweep import PointOutcome, run_point
+
+    ok = run_point(granrs.Scene.from_dict(small_scene()))
+    assert isinstance(ok, PointOutcome) and ok.ok and ok.error is None
+    assert ok.summary is not None and ok.summary["e_in"] > 0
+
+    bad = small_scene()
+    bad["chains"][0]["mass_ratio"] = -1.0
+    refused = run_point(json.dumps(bad))
+    assert refused.status == "refused" and not refused.ok and refused.summary is None
+    assert refused.key == "chains.0.mass_ratio" and refused.exception == "SceneError"
+    assert refused.error == f"refused: {refused.message}"
+
+    bad = small_scene()
+    bad.setdefault("solver", {})["max_energy_error"] = 1e-14
+    failed = run_point(granrs.Scene.from_dict(bad))
+    assert failed.status == "failed" and failed.exception == "RunError" and failed.reason == "energy_bound"
+    assert failed.error is not None and failed.error.startswith("failed: ") and "max_energy_error" in failed.error
+
+    # its row in the sweep table: status and error, no summary fields
+    row = refused.row({"point": 3})
+    assert row == {"point": 3, "status": "refused", "error": refused.error}
+    assert ok.row({"point": 0})["status"] == "ok" and ok.row({"point": 0})["error"] is None
+
+
+def test_a_table_without_a_status_column_reads_back_with_one() -> None:
+    from granrs.sweep import rows_to_frame
+
+    frame = rows_to_frame(
+        [{"point": 0, "error": None}, {"point": 1, "error": "refused: x"}, {"point": 2, "error": "failed: y"}],
+        first=["point"],
+    )
+    assert frame.columns == ["point", "status", "error"]
+    assert frame["status"].to_list() == ["ok", "refused", "failed"]

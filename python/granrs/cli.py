@@ -389,8 +389,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     finally:
         if client is not None:
             client.close()
-    errors = table["error"].to_list()
-    failed = [(p, e) for p, e in zip(table["point"].to_list(), errors) if e is not None]
+    # (point, status, error) of every point that did not run
+    failed = [
+        (p, status, e)
+        for p, status, e in zip(table["point"].to_list(), table["status"].to_list(), table["error"].to_list())
+        if status != "ok"
+    ]
     if not args.quiet:
         wanted = ["point", *params, "transmitted_fraction", "reflected_fraction", "energy_error", "error"]
         shown = [c for c in wanted if c in table.columns]
@@ -405,15 +409,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             rows.append(cells)
         print(_table_text(rows, shown))
         print(f"wrote {Path(args.out) / 'summary.parquet'} ({table.height} points, {len(failed)} failed)")
-    for point, error in failed:
-        how, _, message = str(error).partition(": ")
-        verb = "was refused" if how == "refused" else "failed"
-        print(f"granrs: point {point} {verb}: {message or error}", file=sys.stderr)
+    for point, status, error in failed:
+        # the error column reads "<status>: <message>"
+        message = str(error).removeprefix(f"{status}: ")
+        verb = "was refused" if status == "refused" else "failed"
+        print(f"granrs: point {point} {verb}: {message}", file=sys.stderr)
     if not failed:
         return EXIT_OK
     if len(failed) < table.height:
         return EXIT_PARTIAL
-    refused = all(str(e).startswith("refused") for _, e in failed)
+    refused = all(status == "refused" for _, status, _ in failed)
     return EXIT_REFUSED if refused else EXIT_RUN_FAILED
 
 

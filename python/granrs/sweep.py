@@ -13,13 +13,14 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import polars as pl
 
 from . import _core
-from ._core import SceneError
+from ._core import RunError, SceneError
 from .folder import ResultFolder, clean_leftovers
 from .result import Result, granrs_version, json_safe, write_json
 from .scene import Scene, SceneLike, as_scene, error_key
@@ -29,6 +30,7 @@ __all__ = [
     "sweep_points",
     "sweep_tables",
     "run_point",
+    "PointOutcome",
     "rows_to_frame",
     "check_sweep",
     "SweepResult",
@@ -37,6 +39,9 @@ __all__ = [
 #: Columns that come before the swept parameters in every sweep table.
 POINT_COLUMN = "point"
 ERROR_COLUMN = "error"
+#: How each point ended: ``"ok"``, ``"refused"`` or ``"failed"`` (the
+#: column before ``error``; :class:`PointOutcome`).
+STATUS_COLUMN = "status"
 #: The sweep's description in its output folder: swept keys and values.
 SWEEP_FILE = "sweep.json"
 #: summary.parquet is rewritten at most this often (seconds) while a sweep
@@ -98,17 +103,29 @@ def _polars_column(name: str, values: Sequence[Any]) -> pl.Series:
 
 def rows_to_frame(rows: Sequence[Mapping[str, Any]], first: Sequence[str] = ()) -> pl.DataFrame:
     """One DataFrame from rows with differing keys (missing -> null); the
-    ``first`` columns lead, the error column ends."""
+    ``first`` columns lead, the status and error columns end. A row without
+    a status (a table written before the column existed) gets the one its
+    error says."""
     names: list[str] = list(first)
     for row in rows:
         names.extend(k for k in row if k not in names)
-    if ERROR_COLUMN in names:
-        names.remove(ERROR_COLUMN)
-    names.append(ERROR_COLUMN)
+    for tail in (STATUS_COLUMN, ERROR_COLUMN):
+        if tail in names:
+            names.remove(tail)
+        names.append(tail)
     if not rows:
-        return pl.DataFrame({n: [] for n in names})
+        return pl.DataFrame({n: pl.Series(n, [], dtype=pl.Utf8) if n in (STATUS_COLUMN, ERROR_COLUMN) else [] for n in names})
+    rows = [row if row.get(STATUS_COLUMN) is not None else {**row, STATUS_COLUMN: _status_of(row)} for row in rows]
     frame = pl.DataFrame([_polars_column(n, [json_safe(row.get(n)) for row in rows]) for n in names])
-    return frame.with_columns(pl.col(ERROR_COLUMN).cast(pl.Utf8))
+    return frame.with_columns(pl.col(STATUS_COLUMN).cast(pl.Utf8), pl.col(ERROR_COLUMN).cast(pl.Utf8))
+
+
+def _status_of(row: Mapping[str, Any]) -> str:
+    """The status of a row that has only an error text (an older table)."""
+    error = row.get(ERROR_COLUMN)
+    if error is None:
+        return "ok"
+    return "refused" if str(error).startswith("refused") else "failed"
 
 
 def _point_signature(scene: Scene, values: Mapping[str, Any], measure: Any = None) -> dict[str, Any]:
@@ -155,8 +172,73 @@ def _row(head: Mapping[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
         # differ from the table of the run.
         if key not in row and key != ERROR_COLUMN and key != "granrs_version":
             row[key] = value
+    row[STATUS_COLUMN] = "ok"
     row[ERROR_COLUMN] = None
     return row
+
+
+@dataclass(frozen=True)
+class PointOutcome:
+    """How one sweep point ended (:func:`run_point`).
+
+    ``status`` is ``"ok"`` (``summary`` holds the point's summary),
+    ``"refused"`` (the scene was refused: ``key`` is the dotted key the
+    SceneError named, when known) or ``"failed"`` (the run stopped, or
+    building or writing its result raised: ``reason`` is the RunError's
+    short name, when it was one). ``message`` is the error's text and
+    ``exception`` its class name. Plain data, so that it pickles back from
+    a dask worker.
+    """
+
+    status: Literal["ok", "refused", "failed"]
+    summary: dict[str, Any] | None = None
+    message: str | None = None
+    exception: str | None = None
+    key: str | None = None
+    reason: str | None = None
+    t: float | None = field(default=None, compare=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def error(self) -> str | None:
+        """The sweep table's ``error`` text: None when the point ran, else
+        ``"refused: <message>"`` or ``"failed: <message>"``."""
+        return None if self.status == "ok" else f"{self.status}: {self.message}"
+
+    @classmethod
+    def success(cls, summary: dict[str, Any]) -> PointOutcome:
+        return cls("ok", summary=summary)
+
+    @classmethod
+    def refusal(cls, err: BaseException) -> PointOutcome:
+        return cls("refused", message=str(err), exception=type(err).__name__, key=error_key(err))
+
+    @classmethod
+    def failure(cls, err: BaseException | str, *, name_type: bool = False) -> PointOutcome:
+        """A failed point. ``name_type``: the message starts with the
+        exception's class name (an error of Python code, not the core's)."""
+        if isinstance(err, str):
+            return cls("failed", message=err)
+        text = f"{type(err).__name__}: {err}" if name_type else str(err)
+        if isinstance(err, RunError):
+            t = getattr(err, "t", None)
+            return cls(
+                "failed",
+                message=text,
+                exception=type(err).__name__,
+                reason=getattr(err, "reason", None),
+                t=float(t) if isinstance(t, (int, float)) else None,
+            )
+        return cls("failed", message=text, exception=type(err).__name__)
+
+    def row(self, head: Mapping[str, Any]) -> dict[str, Any]:
+        """The point's row of the sweep table."""
+        if self.status == "ok" and self.summary is not None:
+            return _row(head, self.summary)
+        return {**head, STATUS_COLUMN: self.status, ERROR_COLUMN: self.error}
 
 
 #: ``measure`` of :func:`sweep`: more summary fields from a point's result.
@@ -169,13 +251,13 @@ def run_point(
     signature: Mapping[str, Any] | None = None,
     measure: Measure | None = None,
     tables: Sequence[str] | None = None,
-) -> dict[str, Any] | str:
+) -> PointOutcome:
     """Run one sweep point; never raises for a bad point.
 
-    ``scene`` is a Scene or its JSON text. Returns the point's summary (a
-    JSON-safe dict, see :func:`granrs.metrics.summarize`, with the fields
-    ``measure(result)`` adds) or the error message, a str starting with
-    ``"refused: "`` or ``"failed: "``. With ``point_dir``, the point's tables
+    ``scene`` is a Scene or its JSON text. Returns a :class:`PointOutcome`:
+    status ``"ok"`` with the point's summary (a JSON-safe dict, see
+    :func:`granrs.metrics.summarize`, with the fields ``measure(result)``
+    adds), or ``"refused"`` / ``"failed"`` with the error. With ``point_dir``, the point's tables
     (``tables``: all recorded ones when None), ``scene.toml``,
     ``point.json`` (``signature``) and ``summary.json`` are written there
     first, as one atomic result folder (:mod:`granrs.folder`) - by whoever
@@ -185,12 +267,12 @@ def run_point(
     try:
         point_scene = scene if isinstance(scene, Scene) else Scene.from_json(scene)
     except SceneError as err:
-        return f"refused: {err}"
+        return PointOutcome.refusal(err)
     outcome = _core.simulate_many([_one_thread(point_scene)], False)[0]
     if isinstance(outcome, SceneError):
-        return f"refused: {outcome}"
+        return PointOutcome.refusal(outcome)
     if isinstance(outcome, BaseException):
-        return f"failed: {outcome}"
+        return PointOutcome.failure(outcome)
     raw_tables, stats = outcome
     try:
         result = Result(raw_tables, stats, point_scene)
@@ -208,8 +290,8 @@ def run_point(
                 folder.write_json("point.json", dict(signature or {}))
                 result.write_into(folder, tables=tables)
     except Exception as err:  # noqa: BLE001 - a point that fails is a row, never the end of the sweep
-        return f"failed: {type(err).__name__}: {err}"
-    return summary
+        return PointOutcome.failure(err, name_type=True)
+    return PointOutcome.success(summary)
 
 
 def _one_thread(scene: Scene) -> str:
@@ -332,7 +414,8 @@ def sweep(
 
     Returns one row per point: ``point`` (the index), one column per swept
     key (named by the key), the summary fields (see
-    :func:`granrs.metrics.summarize`) and ``error`` - null when the point
+    :func:`granrs.metrics.summarize`), ``status`` (``"ok"``,
+    ``"refused"`` or ``"failed"``) and ``error`` - null when the point
     ran, else ``"refused: <message>"`` or ``"failed: <message>"`` (a bad
     point never raises).
 
@@ -384,7 +467,7 @@ def sweep(
         head: dict[str, Any] = {POINT_COLUMN: index, **values}
         if isinstance(point_scene, SceneError):
             # Same wording as the core's refusals from simulate_many.
-            rows[index] = {**head, ERROR_COLUMN: f"refused: {point_scene}"}
+            rows[index] = PointOutcome.refusal(point_scene).row(head)
             continue
         signature = _point_signature(point_scene, values, measure)
         if out_dir is not None:
@@ -394,23 +477,19 @@ def sweep(
                 continue
         pending.append((index, point_scene, signature))
 
-    refused = sum(1 for row in rows.values() if row.get(ERROR_COLUMN) is not None)
+    refused = sum(1 for row in rows.values() if row.get(STATUS_COLUMN) == "refused")
     bar = _Progress(bool(progress), len(points), len(rows) - refused, refused)
 
     last_table = [0.0]
 
-    def finished(index: int, outcome: dict[str, Any] | str) -> None:
-        head = {POINT_COLUMN: index, **points[index]}
-        if isinstance(outcome, str):
-            rows[index] = {**head, ERROR_COLUMN: outcome}
-        else:
-            rows[index] = _row(head, outcome)
+    def finished(index: int, outcome: PointOutcome) -> None:
+        rows[index] = outcome.row({POINT_COLUMN: index, **points[index]})
         # the point itself is on disk already; the table follows at most
         # every TABLE_INTERVAL seconds (rebuilding it is O(points))
         if out_dir is not None and time.monotonic() - last_table[0] >= TABLE_INTERVAL:
             _write_table(rows, keys, out_dir)
             last_table[0] = time.monotonic()
-        bar.update(failed=isinstance(outcome, str))
+        bar.update(failed=not outcome.ok)
 
     def point_dir(index: int) -> str | None:
         return None if out_dir is None else str(out_dir / "points" / str(index))
@@ -521,13 +600,13 @@ def _open_sweep_folder(root: Path, base: Scene, keys: Sequence[str], points: Seq
     os.replace(tmp, root / "scene.toml")
 
 
-def _outcome_of(future: Any) -> dict[str, Any] | str:
+def _outcome_of(future: Any) -> PointOutcome:
     try:
         outcome = future.result()
     except Exception as err:  # noqa: BLE001 - e.g. a dask worker that died
-        return f"failed: {type(err).__name__}: {err}"
-    if not isinstance(outcome, (dict, str)):
-        return f"failed: a worker returned {type(outcome).__name__}, not a summary"
+        return PointOutcome.failure(err, name_type=True)
+    if not isinstance(outcome, PointOutcome):
+        return PointOutcome.failure(f"a worker returned {type(outcome).__name__}, not a point outcome")
     return outcome
 
 
