@@ -145,7 +145,9 @@ def figure(membrane: pl.DataFrame, coarse: pl.DataFrame, fine: pl.DataFrame, ext
         _figure(membrane, coarse, fine, extrema, path)
 
 
-def _figure(membrane: pl.DataFrame, coarse: pl.DataFrame, fine: pl.DataFrame, extrema: pl.DataFrame, path: Path) -> None:
+def _figure(
+    membrane: pl.DataFrame, coarse: pl.DataFrame, fine: pl.DataFrame, extrema: pl.DataFrame, path: Path
+) -> None:
     fig = Figure(figsize=(11, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(1, 2, sharex=True)

@@ -204,7 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         for k, t in enumerate(SNAPSHOT_TIMES):
             ax = fig.add_subplot(grid[0, k])
             ts, xs, ys, w = spectra.snapshot(res, t)
-            im = ax.imshow(w.T, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="RdBu_r", vmin=-vmax, vmax=vmax)
+            im = ax.imshow(
+                w.T, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="RdBu_r", vmin=-vmax, vmax=vmax
+            )
             r = c * (ts - t_onset)
             ax.plot(centre[0] + r * np.cos(circle), centre[1] + r * np.sin(circle), "k:", lw=0.8)
             ax.set_xlim(xs[0], xs[-1])

@@ -33,10 +33,10 @@ from matplotlib.figure import Figure
 import granrs
 
 try:
-    from granrs import chains, spectra
+    from granrs import chains, plots, spectra
 except ImportError:  # an installed package that predates these modules
     granrs.__path__.append(str(Path(__file__).resolve().parents[1] / "python" / "granrs"))
-    from granrs import chains, spectra
+    from granrs import chains, plots, spectra
 
 NAME = "two_chains"
 DISTANCES = (10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0)
@@ -131,73 +131,76 @@ def main(argv: list[str] | None = None) -> int:
         }
 
     # -- figure ---------------------------------------------------------------
-    fig = Figure(figsize=(11.0, 8.0))
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 2)
-    fig.subplots_adjust(hspace=0.32, wspace=0.28, left=0.08, right=0.97, top=0.91, bottom=0.07)
-    styles = {FOUNDATIONS[0]: ("C0", "o", "k_f = 0.001 (reference)"), FOUNDATIONS[1]: ("C1", "s", "k_f = 0")}
+    with plots.journal_style():
+        fig = Figure(figsize=(11.0, 9.0), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(2, 2)
+        styles = {FOUNDATIONS[0]: ("C0", "o", "k_f = 0.001 (reference)"), FOUNDATIONS[1]: ("C1", "s", "k_f = 0")}
 
-    ax = axes[0, 0]
-    for kf in FOUNDATIONS:
-        a = arrivals_df.filter(pl.col("foundation") == kf)
-        col, mk, lab = styles[kf]
-        ax.plot(a["d_over_c"], a["delay"], mk, color=col, mfc="none", label=lab)
-    dd = np.array([0.0, max(DISTANCES) / c])
-    ax.plot(dd, dd, "k--", lw=0.8, label="delay = d / c")
-    ax.set_xlabel("d / c")
-    ax.set_ylabel(f"arrival - contact onset ({THRESHOLD:g} of max |w_c|)")
-    ax.set_title("arrival at the unexcited chain", fontsize=10)
-    ax.legend(fontsize=8)
+        ax = axes[0, 0]
+        for kf in FOUNDATIONS:
+            a = arrivals_df.filter(pl.col("foundation") == kf)
+            col, mk, lab = styles[kf]
+            ax.plot(a["d_over_c"], a["delay"], mk, color=col, mfc="none", label=lab)
+        dd = np.array([0.0, max(DISTANCES) / c])
+        ax.plot(dd, dd, "k--", lw=0.8, label="delay = d / c")
+        ax.set_xlabel("d / c (scaled time)")
+        ax.set_ylabel(f"arrival - contact onset (scaled time;\narrival: {THRESHOLD:g} of max |w_c|)")
+        ax.set_title("arrival at the unexcited chain")
+        ax.legend(loc="upper left")
 
-    ax = axes[0, 1]
-    for kf in FOUNDATIONS:
-        r = received_df.filter(pl.col("foundation") == kf)
-        col, mk, lab = styles[kf]
-        ax.semilogy(r["distance"], r["max_fraction"], mk + "-", color=col, label=f"max, {lab}")
-        ax.semilogy(
-            r["distance"],
-            np.maximum(r["final_fraction"].to_numpy(), 1e-12),
-            mk + ":",
-            color=col,
-            mfc="none",
-            label=f"at t_end, {lab}",
+        ax = axes[0, 1]
+        for kf in FOUNDATIONS:
+            r = received_df.filter(pl.col("foundation") == kf)
+            col, mk, lab = styles[kf]
+            ax.semilogy(r["distance"], r["max_fraction"], mk + "-", color=col, label=f"max, {lab}")
+            ax.semilogy(
+                r["distance"],
+                np.maximum(r["final_fraction"].to_numpy(), 1e-12),
+                mk + ":",
+                color=col,
+                mfc="none",
+                label=f"at t_end, {lab}",
+            )
+        ax.set_xlabel("distance d between contact points (scaled)")
+        ax.set_ylabel("energy of the unexcited chain / $E_{in}$")
+        ax.set_title("energy received (t_end = 150)")
+        # below the panel: inside it would cover the k_f = 0 curves
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+
+        ax = axes[1, 0]
+        for k, d in enumerate(TRACE_DISTANCES):
+            tr = traces.get((FOUNDATIONS[0], d))
+            if tr is None:
+                continue
+            ax.plot(tr["t"] - tr["t_onset"], tr["w"], color=f"C{k}", label=f"d = {d:g}")
+            ax.axvline(d / c, color=f"C{k}", ls=":", lw=0.8)
+            tr0 = traces.get((FOUNDATIONS[1], d))
+            if tr0 is not None:
+                ax.plot(tr0["t"] - tr0["t_onset"], tr0["w"], color=f"C{k}", lw=0.7, ls="--")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.plot([], [], color="0.3", label="k_f = 0.001")
+        ax.plot([], [], color="0.3", lw=0.7, ls="--", label="k_f = 0")
+        ax.plot([], [], color="0.3", lw=0.8, ls=":", label="t = d / c")
+        ax.set_xlabel("t - contact onset of the excited chain (scaled)")
+        ax.set_ylabel("w at the unexcited chain's contact (scaled)")
+        ax.set_title("membrane displacement under the unexcited chain")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
+
+        ax = axes[1, 1]
+        for k, d in enumerate(TRACE_DISTANCES):
+            tr = traces.get((FOUNDATIONS[0], d))
+            if tr is None:
+                continue
+            ax.plot(tr["t_e"], tr["e"], color=f"C{k}", label=f"d = {d:g}")
+        ax.set_xlabel("t (scaled)")
+        ax.set_ylabel("$E_1 / E_{in}$ (k_f = 0.001)")
+        ax.set_title("energy of the unexcited chain in time")
+        ax.legend(loc="upper left")
+        fig.suptitle(
+            "reference dimer at the centre, an identical chain at rest at distance d (membrane 200 x 200, c = 1)",
         )
-    ax.set_xlabel("distance d between contact points")
-    ax.set_ylabel("energy of the unexcited chain / e_in")
-    ax.set_title("energy received (t_end = 150)", fontsize=10)
-    ax.legend(fontsize=7)
-
-    ax = axes[1, 0]
-    for k, d in enumerate(TRACE_DISTANCES):
-        tr = traces.get((FOUNDATIONS[0], d))
-        if tr is None:
-            continue
-        ax.plot(tr["t"] - tr["t_onset"], tr["w"], color=f"C{k}", label=f"d = {d:g}")
-        ax.axvline(d / c, color=f"C{k}", ls=":", lw=0.8)
-        tr0 = traces.get((FOUNDATIONS[1], d))
-        if tr0 is not None:
-            ax.plot(tr0["t"] - tr0["t_onset"], tr0["w"], color=f"C{k}", lw=0.7, ls="--")
-    ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("t - contact onset of the excited chain")
-    ax.set_ylabel("w at the unexcited chain's contact")
-    ax.set_title("w_contact: solid k_f = 0.001, dashed k_f = 0; dotted d / c", fontsize=9)
-    ax.legend(fontsize=8)
-
-    ax = axes[1, 1]
-    for k, d in enumerate(TRACE_DISTANCES):
-        tr = traces.get((FOUNDATIONS[0], d))
-        if tr is None:
-            continue
-        ax.plot(tr["t_e"], tr["e"], color=f"C{k}", label=f"d = {d:g}")
-    ax.set_xlabel("t")
-    ax.set_ylabel("E_1 / e_in (k_f = 0.001)")
-    ax.set_title("energy of the unexcited chain in time", fontsize=10)
-    ax.legend(fontsize=8)
-    fig.suptitle(
-        "reference dimer at the centre, an identical chain at rest at distance d (membrane 200 x 200, c = 1)",
-        fontsize=10,
-    )
-    fig.savefig(out / f"{NAME}.png", dpi=80)
+        fig.savefig(out / f"{NAME}.png", dpi=90)
 
     numbers["script_seconds"] = time.perf_counter() - started
     (out / "numbers.json").write_text(json.dumps(numbers, indent=2) + "\n", encoding="utf-8")

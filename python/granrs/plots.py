@@ -46,6 +46,7 @@ def journal_style() -> Iterator[None]:
     with mpl.rc_context(JOURNAL_RC):
         yield
 
+
 _ENERGY_CURVES = (
     ("chain_kinetic", "chain kinetic"),
     ("chain_potential", "chain potential"),

@@ -114,7 +114,9 @@ def rows_to_frame(rows: Sequence[Mapping[str, Any]], first: Sequence[str] = ()) 
             names.remove(tail)
         names.append(tail)
     if not rows:
-        return pl.DataFrame({n: pl.Series(n, [], dtype=pl.Utf8) if n in (STATUS_COLUMN, ERROR_COLUMN) else [] for n in names})
+        return pl.DataFrame(
+            {n: pl.Series(n, [], dtype=pl.Utf8) if n in (STATUS_COLUMN, ERROR_COLUMN) else [] for n in names}
+        )
     rows = [row if row.get(STATUS_COLUMN) is not None else {**row, STATUS_COLUMN: _status_of(row)} for row in rows]
     frame = pl.DataFrame([_polars_column(n, [json_safe(row.get(n)) for row in rows]) for n in names])
     return frame.with_columns(pl.col(STATUS_COLUMN).cast(pl.Utf8), pl.col(ERROR_COLUMN).cast(pl.Utf8))
