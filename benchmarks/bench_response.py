@@ -113,7 +113,7 @@ def main() -> None:
         ratio = "" if last is None else f"  x{t / last:.1f} per decade"
         print(
             f"{n:>9d} steps: {t:8.2f} s (kernel {s['kernel_seconds']:.2f} s, run {s['wall_seconds']:.2f} s = {per:.0f} ns/step)"
-            f"  kernel + convolution plan {info['memory_modes'] / 1e6:.1f} MB{ratio}"
+            f"  kernel + history {info['memory_modes'] / 1e6:.1f} MB{ratio}"
         )
         last = t
 

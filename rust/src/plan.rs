@@ -12,8 +12,16 @@ use crate::solver::Solver;
 const F64: f64 = 8.0;
 
 /// Bytes of the boundary's compiled modes and of the scheme's per-mode
-/// coefficients (blocks of every stage, participations, the modal pair).
+/// coefficients (blocks of every stage, participations, the modal pair),
+/// or of a response boundary's kernel and history.
 pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
+    if let BoundaryModel::Response(_) = &model.boundary {
+        // no modes: the kernel's coefficients and the history convolution's
+        // transformed blocks, one more coefficient than steps
+        let (nc, n) = (model.chains.len(), solver.steps as usize + 1);
+        return crate::response::kernel::kernel_bytes(nc, n) as f64
+            + crate::response::convolution::History::bytes(3 * nc, nc, n) as f64;
+    }
     let BoundaryModel::Modal(set) = &model.boundary else {
         return 0.0;
     };
@@ -118,6 +126,20 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
     }
     let modes = modes_bytes(model, solver);
     let field = field_eval_bytes(model);
+    if let BoundaryModel::Response(_) = &model.boundary {
+        if modes + field > limit {
+            return Err(SceneError::new(
+                if field > modes { "output.field_grid" } else { "t_end" },
+                format!(
+                    "the run would need {} for its response kernel and history and {} for the field, above output.max_memory = {}: shorten the run or raise solver.dt, or raise output.max_memory",
+                    gb(modes),
+                    gb(field),
+                    gb(limit)
+                ),
+            )
+            .with_allowed(format!("a plan of at most {}", gb(limit))));
+        }
+    }
     if field > limit || modes + field > limit {
         let key = if field > modes {
             "output.field_grid"
