@@ -64,25 +64,8 @@ impl Density {
         match self {
             Density::DiskPair { table, .. } => table.intervals(),
             _ => {
-                let b = self.breaks();
                 let (lo, hi) = self.support();
-                let smallest = 1e-13 * (hi - lo);
-                let mut out = Vec::new();
-                for w in b.windows(2) {
-                    let ((x, sx), (y, sy)) = (w[0], w[1]);
-                    let mid = 0.5 * (x + y);
-                    match (sx, sy) {
-                        (false, false) => out.push((x, y)),
-                        (true, false) => grade(x, y, smallest, &mut out),
-                        (false, true) => grade_right(x, y, smallest, &mut out),
-                        (true, true) => {
-                            grade(x, mid, smallest, &mut out);
-                            grade_right(mid, y, smallest, &mut out);
-                        }
-                    }
-                }
-                out.sort_by(|p, q| p.0.total_cmp(&q.0));
-                out
+                graded_panels(&self.breaks(), 1e-13 * (hi - lo))
             }
         }
     }
@@ -179,23 +162,8 @@ impl Table {
         cuts.push(hi);
         cuts.sort_by(f64::total_cmp);
         cuts.dedup();
-        let mut panels = Vec::new();
-        for w in cuts.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let is_sing = |x: f64| singular.contains(&x);
-            let (ls, rs) = (is_sing(a), is_sing(b));
-            let mid = 0.5 * (a + b);
-            match (ls, rs) {
-                (false, false) => panels.push((a, b)),
-                (true, false) => grade(a, b, smallest, &mut panels),
-                (false, true) => grade_right(a, b, smallest, &mut panels),
-                (true, true) => {
-                    grade(a, mid, smallest, &mut panels);
-                    grade_right(mid, b, smallest, &mut panels);
-                }
-            }
-        }
-        panels.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let cuts: Vec<(f64, bool)> = cuts.iter().map(|&x| (x, singular.contains(&x))).collect();
+        let panels = graded_panels(&cuts, smallest);
         let n = DEGREE + 1;
         let coef: Vec<Vec<f64>> = panels
             .par_iter()
@@ -257,6 +225,29 @@ impl Table {
     pub fn panels(&self) -> usize {
         self.starts.len()
     }
+}
+
+/// Panels between ascending cut points, halving towards every cut marked
+/// singular (both ways from one inside), the last no shorter than
+/// `smallest`: each panel is then at least its own length from every
+/// singularity.
+fn graded_panels(cuts: &[(f64, bool)], smallest: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for w in cuts.windows(2) {
+        let ((a, sa), (b, sb)) = (w[0], w[1]);
+        let mid = 0.5 * (a + b);
+        match (sa, sb) {
+            (false, false) => out.push((a, b)),
+            (true, false) => grade(a, b, smallest, &mut out),
+            (false, true) => grade_right(a, b, smallest, &mut out),
+            (true, true) => {
+                grade(a, mid, smallest, &mut out);
+                grade_right(mid, b, smallest, &mut out);
+            }
+        }
+    }
+    out.sort_by(|x, y| x.0.total_cmp(&y.0));
+    out
 }
 
 /// Panels on [a, b] halving towards a, the last no shorter than `smallest`.
