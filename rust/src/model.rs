@@ -178,6 +178,16 @@ impl Model {
             self.e_static
         }
     }
+    /// Whether the boundary's modes are damped (`boundary.damping_ratio`,
+    /// `rayleigh`, `foundation_damping`).
+    pub fn boundary_damped(&self) -> bool {
+        matches!(&self.boundary, BoundaryModel::Modal(set) if !set.gamma.is_empty())
+    }
+    /// Whether anything dissipates (the contacts or the boundary): the run
+    /// then keeps the `dissipated` integral.
+    pub fn dissipates(&self) -> bool {
+        self.damping.is_some() || self.boundary_damped()
+    }
     /// Drive forces on each chain's granule 0 at time t, into `out`.
     #[inline]
     pub fn drive_forces(&self, t: f64, out: &mut [f64]) {
@@ -438,6 +448,9 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                 if b.merge_degenerate.unwrap_or(true) && !scene.output.field {
                     boundary::merge_degenerate(&mut set);
                 }
+                // after the merge: a mode's damping depends on its frequency
+                // alone, so folded modes share it
+                set.gamma = modal_damping(b, &set.omega, s.time)?;
                 if set.is_empty() {
                     let key = if b.omega_max.is_some() {
                         "boundary.omega_max"
@@ -558,6 +571,50 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         drives,
         e_static,
     })
+}
+
+/// 2 zeta_n w_n of every mode (scaled), summed over the boundary's damping
+/// keys: damping ratio 2 zeta w, Rayleigh alpha + beta w^2, a viscous
+/// foundation c_f / rho (docs/model.md, Boundary dissipation). Empty when
+/// the boundary does not dissipate (all of them absent or zero), so that
+/// the model is then exactly the undamped one.
+fn modal_damping(
+    b: &crate::scene::Flexible,
+    omega: &[f64],
+    time: f64,
+) -> Result<Vec<f64>, SceneError> {
+    let zeta = b.damping_ratio.unwrap_or(0.0);
+    let (ra, rb) = match b.rayleigh.as_deref() {
+        Some([a, b]) => (a * time, b / time),
+        _ => (0.0, 0.0),
+    };
+    let cf = b.foundation_damping.unwrap_or(0.0) / b.density * time;
+    for (key, x) in [
+        ("boundary.rayleigh", ra),
+        ("boundary.rayleigh", rb),
+        ("boundary.foundation_damping", cf),
+    ] {
+        if !(x.is_finite() && x < 1e200) {
+            return Err(SceneError::new(
+                key,
+                "is out of the representable range in the scene's time unit",
+            ));
+        }
+    }
+    if zeta == 0.0 && ra == 0.0 && rb == 0.0 && cf == 0.0 {
+        return Ok(Vec::new());
+    }
+    let gamma: Vec<f64> = omega
+        .iter()
+        .map(|&w| 2.0 * zeta * w + ra + rb * w * w + cf)
+        .collect();
+    if let Some(g) = gamma.iter().find(|g| !(g.is_finite() && **g < 1e200)) {
+        return Err(SceneError::new(
+            b.damping_key().unwrap_or("boundary.damping_ratio"),
+            format!("makes a mode's damping rate 2 zeta w = {g:e} overflow"),
+        ));
+    }
+    Ok(gamma)
 }
 
 fn modal_of(medium: &Medium, size: &[f64]) -> Box<dyn Modal> {

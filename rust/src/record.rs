@@ -173,7 +173,7 @@ impl Recorder {
                     }
                 }
             }
-            if model.damping.is_some() {
+            if model.dissipates() {
                 cols.push(("dissipated".to_string(), Kind::F, e));
             }
             if model.drives.is_some() {
@@ -329,7 +329,7 @@ impl Recorder {
                 }
             }
             let mut i = if nc > 1 { 6 + 3 * nc } else { 6 };
-            if model.damping.is_some() {
+            if model.dissipates() {
                 tab.push(i, s.dissipated);
                 i += 1;
             }

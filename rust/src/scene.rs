@@ -149,6 +149,14 @@ pub struct Flexible {
     pub drop_unexcited: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub merge_degenerate: Option<bool>,
+    /// Boundary dissipation (docs/model.md, Boundary dissipation): a modal
+    /// damping ratio, Rayleigh [alpha, beta], a viscous foundation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_ratio: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rayleigh: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foundation_damping: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -182,6 +190,19 @@ impl Flexible {
     /// or the response kernel summed from modes).
     pub fn uses_modes(&self) -> bool {
         self.kernel() != Some(KernelSource::Exact)
+    }
+    /// The boundary key that makes it dissipate, if any (a zero value
+    /// counts as given: it is accepted and changes nothing).
+    pub fn damping_key(&self) -> Option<&'static str> {
+        if self.damping_ratio.is_some() {
+            Some("boundary.damping_ratio")
+        } else if self.rayleigh.is_some() {
+            Some("boundary.rayleigh")
+        } else if self.foundation_damping.is_some() {
+            Some("boundary.foundation_damping")
+        } else {
+            None
+        }
     }
 }
 
@@ -672,6 +693,14 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
             "applies only with boundary.representation = \"response\"",
         ));
     }
+    if let Some(key) = b.damping_key() {
+        if response {
+            return Err(SceneError::new(
+                key,
+                "boundary damping is built for the modal representation only: the response kernels (exact or summed from modes) are undamped; use boundary.representation = \"modes\" (docs/model.md, Boundary dissipation)",
+            ));
+        }
+    }
     if b.is_unbounded() && !(response && b.kernel() == Some(KernelSource::Exact)) {
         return Err(SceneError::new(
             "boundary.unbounded",
@@ -764,6 +793,14 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
             }
         }
         _ => {}
+    }
+    if let Some(r) = &b.rayleigh {
+        if r.len() != 2 {
+            return Err(SceneError::new(
+                "boundary.rayleigh",
+                format!("has {} entries: it takes [alpha, beta]", r.len()),
+            ));
+        }
     }
     if let (Some(a), Some(size)) = (b.patch_radius, &b.size) {
         let min_half = size.iter().cloned().fold(f64::INFINITY, f64::min) / 2.0;

@@ -331,6 +331,32 @@ pub const KEYS: &[Key] = &[
     )
     .kinds(FLEXIBLE)
     .default("true"),
+    key(
+        B,
+        "damping_ratio",
+        Ty::Float(NONNEGATIVE),
+        "modal damping ratio zeta of every mode, q'' + 2 zeta w q' + w^2 q = f/M; added to rayleigh and foundation_damping (docs/model.md, Boundary dissipation); representation = \"modes\" only",
+    )
+    .kinds(FLEXIBLE)
+    .default("0 (undamped)"),
+    key(
+        B,
+        "rayleigh",
+        Ty::Floats(NONNEGATIVE),
+        "[alpha, beta]: Rayleigh damping, zeta_n = alpha/(2 w_n) + beta w_n/2 (mass- and stiffness-proportional); representation = \"modes\" only",
+    )
+    .kinds(FLEXIBLE)
+    .unit("1/s, s")
+    .default("none"),
+    key(
+        B,
+        "foundation_damping",
+        Ty::Float(NONNEGATIVE),
+        "viscous Winkler foundation c_f (pressure per unit velocity): modal damping 2 zeta_n w_n = c_f / density; representation = \"modes\" only",
+    )
+    .kinds(FLEXIBLE)
+    .unit("N s/m^3 (string: N s/m^2)")
+    .default("0"),
     // chains
     key(C, "kind", Ty::Str(CHAIN_KINDS), "a dimer (alternating heavy and light), homogeneous, or custom (masses listed) chain").default("\"dimer\""),
     key(C, "granules", Ty::Int(1, 10_000_000), "number of granules N (custom chains: optional, must equal the number of masses)").kinds(&["dimer", "homogeneous", "custom"]),

@@ -177,7 +177,7 @@ pub fn resume(
 /// Whether the run keeps an energy balance beyond conservation (drives or
 /// damping): total + dissipated = E0 + work.
 fn has_balance(model: &Model) -> bool {
-    model.drives.is_some() || model.damping.is_some()
+    model.drives.is_some() || model.dissipates()
 }
 
 /// Drive power on the chains' first granules (all of it, and of the

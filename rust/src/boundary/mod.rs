@@ -57,6 +57,9 @@ pub struct ModalSet {
     pub foundation_frequency: f64,
     /// Modes folded into others by `merge_degenerate` (0 when not merged).
     pub merged: usize,
+    /// 2 zeta_n w_n of each mode when the boundary dissipates (empty: an
+    /// undamped set, whose schemes stay exactly those without damping).
+    pub gamma: Vec<f64>,
 }
 
 impl ModalSet {
@@ -165,6 +168,7 @@ pub fn build_modal_set(
         wave_speed: b.wave_speed(),
         foundation_frequency: b.omega2(0.0).sqrt(),
         merged: 0,
+        gamma: Vec::new(),
     };
     let mut phis = vec![0.0; contacts.len()];
     for m in 1..=maxes[0] {

@@ -1267,6 +1267,7 @@ mod tests {
                 wave_speed: None,
                 foundation_frequency: 0.0,
                 merged: 0,
+                gamma: Vec::new(),
             };
             let steps = 130;
             let k = modal_kernel(&set, dt, steps);
@@ -1568,6 +1569,7 @@ granules = false
             wave_speed: None,
             foundation_frequency: 0.0,
             merged: 0,
+            gamma: Vec::new(),
         };
         let k = modal_kernel(&set, dt, steps);
         let top = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));

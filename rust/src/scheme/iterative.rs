@@ -40,6 +40,18 @@ struct Block {
     ra: f64x4,
 }
 
+/// The damped modes' extra coefficients (only when the boundary
+/// dissipates): the velocity's own decay, gamma M for the dissipated power
+/// gamma M v^2, and gamma M b1 phi (chain 0) for its cross term with the
+/// pending correction v = v~ + b1 f.
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(32))]
+struct DampBlock {
+    cv: f64x4,
+    gm: f64x4,
+    gb: f64x4,
+}
+
 /// Per-chain coefficients of four modes, for several chains: chain j of
 /// block b at `chain_blocks[b * chains + j]`.
 #[derive(Clone, Copy, Default)]
@@ -82,6 +94,18 @@ pub struct Iterative {
     acc_r: Vec<f64>,
     /// chunked sums of a single-chain pass (`scheme::parallel`)
     partials: Partials<4>,
+    /// Boundary dissipation (empty when the boundary is undamped): per
+    /// block, and per mode gamma M and b1 for the multi-chain power.
+    damp: Vec<DampBlock>,
+    dblocks: Vec<(Block, DampBlock)>,
+    gm: Vec<f64>,
+    acc_d: f64,
+    acc_g: f64,
+    partials_d: Partials<6>,
+    /// sum gamma M b1^2 phi^2 (chain 0), and the dissipated power at the
+    /// end of the last step.
+    p_const: f64,
+    pub p_boundary: f64,
 }
 
 /// The single-chain pass over some modes: the new pair, and the partial
@@ -109,6 +133,36 @@ fn pass_chunk(
         ar = k.rb.mul_add(vn, k.ra.mul_add(qn, ar));
     }
     [aw, at, ae, ar]
+}
+
+/// The damped single-chain pass: as `pass_chunk` with the velocity's own
+/// decay cv, and the sums of gamma M v~^2 and gamma M b1 phi v~ for the
+/// dissipated power.
+#[inline(always)]
+fn pass_chunk_damped(
+    q: &mut [[f64; LANES]],
+    v: &mut [[f64; LANES]],
+    blocks: &[(Block, DampBlock)],
+    f0: f64x4,
+) -> [f64x4; 6] {
+    let (mut aw, mut at, mut ae, mut ar) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+    let (mut ad, mut ag) = (f64x4::ZERO, f64x4::ZERO);
+    for b in 0..q.len() {
+        let (k, d) = &blocks[b];
+        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let f = f0 * k.phi;
+        let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
+        let vn = d.cv.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
+        q[b] = qn.to_array();
+        v[b] = vn.to_array();
+        aw = k.phi.mul_add(qn, aw);
+        at = k.phi.mul_add(vn, at);
+        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
+        ar = k.rb.mul_add(vn, k.ra.mul_add(qn, ar));
+        ad = d.gm.mul_add(vn * vn, ad);
+        ag = d.gb.mul_add(vn, ag);
+    }
+    [aw, at, ae, ar, ad, ag]
 }
 
 /// (1 - cos x)/x^2, free of cancellation.
@@ -179,24 +233,53 @@ impl Iterative {
             acc_t: vec![0.0; nc],
             acc_r: vec![0.0; nc],
             partials: Partials::new(padded(n) / LANES, parallel(n, solver.threads)),
+            damp: Vec::new(),
+            dblocks: Vec::new(),
+            gm: Vec::new(),
+            acc_d: 0.0,
+            acc_g: 0.0,
+            partials_d: Partials::new(padded(n) / LANES, parallel(n, solver.threads)),
+            p_const: 0.0,
+            p_boundary: 0.0,
         };
+        let damped = !set.gamma.is_empty();
+        let mut cv = Vec::with_capacity(if damped { n } else { 0 });
+        let mut gb = Vec::with_capacity(if damped { n } else { 0 });
         for k in 0..n {
             let (w, m) = (set.omega[k], set.mass[k]);
-            let x = w * h;
-            let ck = x.cos();
-            let sc = sinc(x);
-            let (gg0, gg1) = (g0(x), g1(x));
-            let a1 = h * h / m * gg1;
-            let a0 = h * h / m * (gg0 - gg1);
-            let b1 = h / m * gg0;
-            let b0 = h / m * (sc - gg0);
-            let swk = h * sc;
-            let wsk = w * w * h * sc;
-            c.push(ck);
-            sw.push(swk);
-            ws.push(wsk);
-            alpha.push(ck * a1 + swk * b1 + a0);
-            beta.push(-wsk * a1 + ck * b1 + b0);
+            let (a1, b1) = if damped {
+                // the exact damped step (`damped`): q and v decay apart
+                let g = set.gamma[k];
+                let st = super::damped::damped_step(w, g, m, h);
+                let f = st.free;
+                c.push(f.cq);
+                cv.push(f.cv);
+                sw.push(f.s);
+                ws.push(f.ws);
+                alpha.push(f.cq * st.a1 + f.s * st.b1 + st.a0);
+                beta.push(-f.ws * st.a1 + f.cv * st.b1 + st.b0);
+                me.gm.push(g * m);
+                gb.push(g * m * st.b1 * set.phi[0][k]);
+                me.p_const += g * m * st.b1 * st.b1 * set.phi[0][k] * set.phi[0][k];
+                (st.a1, st.b1)
+            } else {
+                let x = w * h;
+                let ck = x.cos();
+                let sc = sinc(x);
+                let (gg0, gg1) = (g0(x), g1(x));
+                let a1 = h * h / m * gg1;
+                let a0 = h * h / m * (gg0 - gg1);
+                let b1 = h / m * gg0;
+                let b0 = h / m * (sc - gg0);
+                let swk = h * sc;
+                let wsk = w * w * h * sc;
+                c.push(ck);
+                sw.push(swk);
+                ws.push(wsk);
+                alpha.push(ck * a1 + swk * b1 + a0);
+                beta.push(-wsk * a1 + ck * b1 + b0);
+                (a1, b1)
+            };
             me.a1.push(a1);
             me.b1.push(b1);
             half_m.push(0.5 * m);
@@ -246,6 +329,21 @@ impl Iterative {
                 }
             })
             .collect();
+        if damped {
+            pad(&mut cv, 1.0);
+            pad(&mut gb, 0.0);
+            pad(&mut me.gm, 0.0);
+            me.damp = (0..cv.len() / LANES)
+                .map(|b| DampBlock {
+                    cv: lanes(&cv, b),
+                    gm: lanes(&me.gm, b),
+                    gb: lanes(&gb, b),
+                })
+                .collect();
+        }
+        if damped && nc == 1 {
+            me.dblocks = me.blocks.iter().copied().zip(me.damp.iter().copied()).collect();
+        }
         if nc > 1 {
             me.chain_blocks = (0..me.blocks.len() * nc)
                 .map(|i| {
@@ -260,6 +358,10 @@ impl Iterative {
                 .collect();
         }
         me
+    }
+
+    pub fn damped(&self) -> bool {
+        !self.damp.is_empty()
     }
 
     pub fn init(&mut self, model: &Model, s: &mut State) {
@@ -323,10 +425,12 @@ impl Iterative {
         for (j, ch) in model.chains.iter().enumerate() {
             self.f_old[j] = s.f[ch.last()];
         }
-        let e_partial = if nc == 1 {
-            self.pass_single()
-        } else {
-            self.pass_multi()
+        let damped = !self.damp.is_empty();
+        let e_partial = match (nc == 1, damped) {
+            (true, false) => self.pass_single(),
+            (true, true) => self.pass_single_damped(),
+            (false, false) => self.pass_multi::<false>(),
+            (false, true) => self.pass_multi::<true>(),
         };
         for (j, ch) in model.chains.iter().enumerate() {
             self.x[j] = s.u[ch.last()] - self.acc_w[j] - model.gap[ch.last()];
@@ -348,8 +452,49 @@ impl Iterative {
             s.wdot_c[j] = wd;
         }
         s.e_boundary = e;
+        if damped {
+            self.p_boundary = self.dissipated_power();
+        }
         self.f_old.copy_from_slice(&self.f_new);
         Ok(())
+    }
+
+    /// sum gamma M v^2 at the step's end, v = v~ + b1 f_new: in closed form
+    /// from the pass's sums for one chain, by a second pass for several.
+    fn dissipated_power(&self) -> f64 {
+        let nc = self.phi.len();
+        if nc == 1 {
+            let f = self.f_new[0];
+            return self.acc_d + 2.0 * f * self.acc_g + f * f * self.p_const;
+        }
+        let mut p = 0.0;
+        for k in 0..self.gm.len() {
+            let mut f = 0.0;
+            for j in 0..nc {
+                f += self.f_new[j] * self.phi[j][k];
+            }
+            let v = self.v[k] + self.b1[k] * f;
+            p += self.gm[k] * v * v;
+        }
+        p
+    }
+
+    /// `pass_single` for a damped boundary.
+    fn pass_single_damped(&mut self) -> f64 {
+        let f0 = f64x4::splat(self.f_old[0]);
+        let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
+        let nb = q.len();
+        let [aw, at, ae, ar, ad, ag] =
+            self.partials_d
+                .run(q, v, &self.dblocks[..nb], |q, v, blocks| {
+                    pass_chunk_damped(q, v, blocks, f0)
+                });
+        self.acc_w[0] = aw.reduce_add();
+        self.acc_t[0] = at.reduce_add();
+        self.acc_r[0] = ar.reduce_add();
+        self.acc_d = ad.reduce_add();
+        self.acc_g = ag.reduce_add();
+        ae.reduce_add()
     }
 
     /// One pass for a single chain; returns the partial energy E'.
@@ -368,7 +513,7 @@ impl Iterative {
 
     /// The same pass for several chains on one boundary, four modes at a
     /// time like the single-chain pass.
-    fn pass_multi(&mut self) -> f64 {
+    fn pass_multi<const DAMPED: bool>(&mut self) -> f64 {
         let nc = self.phi.len();
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
@@ -386,8 +531,10 @@ impl Iterative {
                 f += *fj * c.phi;
             }
             let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+            // a damped mode's velocity decays by its own factor
+            let cv = if DAMPED { self.damp[b].cv } else { k.c };
             let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
-            let vn = k.c.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
+            let vn = cv.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
             q[b] = qn.to_array();
             v[b] = vn.to_array();
             for (c, a) in chains.iter().zip(acc.iter_mut()) {

@@ -10,6 +10,7 @@
 //! controller, checkpoints).
 
 pub mod adaptive;
+pub mod damped;
 pub mod granules;
 pub mod iterative;
 pub mod parallel;
@@ -180,9 +181,23 @@ impl Scheme {
         if let Some(d) = &self.damping {
             d.finish(model, s);
         }
+        if let Some(p) = self.boundary_power() {
+            // the contacts' power (set just above) plus the boundary's
+            s.p_diss = if self.damping.is_some() { s.p_diss + p } else { p };
+        }
         self.n += 1;
         s.t = t_new;
         Ok(())
+    }
+
+    /// Power the damped boundary dissipates at the end of the last step
+    /// (None for an undamped one).
+    fn boundary_power(&self) -> Option<f64> {
+        match &self.kind {
+            Kind::Iterative(it) if it.damped() => Some(it.p_boundary),
+            Kind::Splitting(sp) if sp.damped() => Some(sp.p_boundary),
+            _ => None,
+        }
     }
 
     /// The physical modal pair at the state's time.

@@ -52,11 +52,27 @@ struct Block {
     phi: f64x4,
 }
 
+/// The damped modes' extra coefficients of a stage (only when the
+/// boundary dissipates): the velocity's own decay, gamma M for the
+/// dissipated power gamma M v^2 and gamma phi (chain 0) for its cross term
+/// with the pending half kick v = v~ + (tau/2M) f.
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(32))]
+struct DampBlock {
+    cv: f64x4,
+    gm: f64x4,
+    gp: f64x4,
+}
+
 /// One stage: its step and its coefficients (the fused kick that opens it
 /// is (tau_previous/2 + tau/2) / M).
 struct Stage {
     tau: f64,
     blocks: Vec<Block>,
+    /// Damped boundary: the blocks with their damping, for one chain, or
+    /// the damping alone, for several (empty when undamped).
+    dblocks: Vec<(Block, DampBlock)>,
+    damp: Vec<DampBlock>,
 }
 
 pub struct Splitting {
@@ -78,6 +94,43 @@ pub struct Splitting {
     acc_s: Vec<f64>,
     /// chunked sums of a single-chain pass (`scheme::parallel`)
     partials: Partials<3>,
+    partials_d: Partials<5>,
+    /// Damped boundary: gamma M per mode, sum gamma phi^2 / M (chain 0),
+    /// the pass's sums of gamma M v~^2 and gamma phi v~, and the
+    /// dissipated power at the end of the last stage.
+    gm: Vec<f64>,
+    p_const: f64,
+    acc_d: f64,
+    acc_g: f64,
+    pub p_boundary: f64,
+}
+
+/// The damped single-chain pass: `pass_chunk` with the velocity's own
+/// decay, and the sums of gamma M v~^2 and gamma phi v~.
+#[inline(always)]
+fn pass_chunk_damped(
+    q: &mut [[f64; LANES]],
+    v: &mut [[f64; LANES]],
+    blocks: &[(Block, DampBlock)],
+    f0: f64x4,
+) -> [f64x4; 5] {
+    let (mut aw, mut asum, mut ae) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+    let (mut ad, mut ag) = (f64x4::ZERO, f64x4::ZERO);
+    for b in 0..q.len() {
+        let (k, d) = &blocks[b];
+        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let vh = (k.kick * f0).mul_add(k.phi, vo);
+        let qn = k.c.mul_add(qo, k.sw * vh);
+        let vn = d.cv.mul_add(vh, k.nws * qo);
+        q[b] = qn.to_array();
+        v[b] = vn.to_array();
+        aw = k.phi.mul_add(qn, aw);
+        asum = k.phi.mul_add(vn, asum);
+        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
+        ad = d.gm.mul_add(vn * vn, ad);
+        ag = d.gp.mul_add(vn, ag);
+    }
+    [aw, asum, ae, ad, ag]
 }
 
 /// The single-chain pass over some modes: the new pair, and the partial
@@ -158,6 +211,9 @@ impl Splitting {
             .map(|(i, &w)| {
                 let tau = w * h;
                 let prev = fractions[(i + fractions.len() - 1) % fractions.len()] * h;
+                if !set.gamma.is_empty() {
+                    return damped_stage(set, tau, prev, &half_m, &half_mw2, &phi, nc);
+                }
                 let mut c: Vec<f64> = set.omega.iter().map(|w| (w * tau).cos()).collect();
                 // sin(w tau)/w -> tau as w -> 0
                 let mut sw: Vec<f64> = set
@@ -191,9 +247,21 @@ impl Splitting {
                         }
                     })
                     .collect();
-                Stage { tau, blocks }
+                Stage {
+                    tau,
+                    blocks,
+                    dblocks: Vec::new(),
+                    damp: Vec::new(),
+                }
             })
             .collect();
+        let mut gm: Vec<f64> = set.gamma.iter().zip(&set.mass).map(|(g, m)| g * m).collect();
+        let p_const = (0..set.gamma.len())
+            .map(|k| set.gamma[k] * set.phi[0][k] * set.phi[0][k] / set.mass[k])
+            .sum();
+        if !gm.is_empty() {
+            pad(&mut gm, 0.0);
+        }
         let nb = half_m.len() / LANES;
         let chain_phi = if nc > 1 {
             (0..nb * nc)
@@ -219,7 +287,17 @@ impl Splitting {
             acc_w: vec![0.0; nc],
             acc_s: vec![0.0; nc],
             partials: Partials::new(padded(n) / LANES, parallel(n, threads)),
+            partials_d: Partials::new(padded(n) / LANES, parallel(n, threads)),
+            gm,
+            p_const,
+            acc_d: 0.0,
+            acc_g: 0.0,
+            p_boundary: 0.0,
         }
+    }
+
+    pub fn damped(&self) -> bool {
+        !self.gm.is_empty()
     }
 
     pub fn stages(&self) -> usize {
@@ -294,10 +372,12 @@ impl Splitting {
         for (j, ch) in model.chains.iter().enumerate() {
             self.f_old[j] = s.f[ch.last()];
         }
-        let e_partial = if nc == 1 {
-            self.pass_single(stage)
-        } else {
-            self.pass_multi(stage)
+        let damped = self.damped();
+        let e_partial = match (nc == 1, damped) {
+            (true, false) => self.pass_single(stage),
+            (true, true) => self.pass_single_damped(stage),
+            (false, false) => self.pass_multi::<false>(stage),
+            (false, true) => self.pass_multi::<true>(stage),
         };
         for (j, ch) in model.chains.iter().enumerate() {
             let d = s.u[ch.last()] - self.acc_w[j] - model.gap[ch.last()];
@@ -318,6 +398,48 @@ impl Splitting {
             s.wdot_c[j] = wd;
         }
         s.e_boundary = e;
+        if damped {
+            self.p_boundary = self.dissipated_power(tau);
+        }
+    }
+
+    /// sum gamma M v^2 at the stage's end, v = v~ + (tau/2M) f: in closed
+    /// form from the pass's sums for one chain, by a second pass for
+    /// several.
+    fn dissipated_power(&self, tau: f64) -> f64 {
+        let nc = self.phi.len();
+        if nc == 1 {
+            let f = 0.5 * tau * self.f_old[0];
+            return self.acc_d + 2.0 * f * self.acc_g + f * f * self.p_const;
+        }
+        let mut p = 0.0;
+        for k in 0..self.gm.len() {
+            if self.half_m[k] == 0.0 {
+                continue;
+            }
+            let mut f = 0.0;
+            for j in 0..nc {
+                f += self.f_old[j] * self.phi[j][k];
+            }
+            let v = self.v[k] + 0.25 * tau * f / self.half_m[k];
+            p += self.gm[k] * v * v;
+        }
+        p
+    }
+
+    fn pass_single_damped(&mut self, stage: usize) -> f64 {
+        let f0 = f64x4::splat(self.f_old[0]);
+        let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
+        let nb = q.len();
+        let blocks = &self.stages[stage].dblocks[..nb];
+        let [aw, asum, ae, ad, ag] = self
+            .partials_d
+            .run(q, v, blocks, |q, v, blocks| pass_chunk_damped(q, v, blocks, f0));
+        self.acc_w[0] = aw.reduce_add();
+        self.acc_s[0] = asum.reduce_add();
+        self.acc_d = ad.reduce_add();
+        self.acc_g = ag.reduce_add();
+        ae.reduce_add()
     }
 
     fn pass_single(&mut self, stage: usize) -> f64 {
@@ -334,7 +456,7 @@ impl Splitting {
     }
 
     /// The same pass for several chains, four modes at a time.
-    fn pass_multi(&mut self, stage: usize) -> f64 {
+    fn pass_multi<const DAMPED: bool>(&mut self, stage: usize) -> f64 {
         let nc = self.phi.len();
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
@@ -353,8 +475,14 @@ impl Splitting {
             }
             let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
             let vh = k.kick.mul_add(f, vo);
+            // a damped mode's velocity decays by its own factor
+            let cv = if DAMPED {
+                self.stages[stage].damp[b].cv
+            } else {
+                k.c
+            };
             let qn = k.c.mul_add(qo, k.sw * vh);
-            let vn = k.c.mul_add(vh, k.nws * qo);
+            let vn = cv.mul_add(vh, k.nws * qo);
             q[b] = qn.to_array();
             v[b] = vn.to_array();
             for (p, a) in phis.iter().zip(acc.iter_mut()) {
@@ -368,5 +496,74 @@ impl Splitting {
             self.acc_s[j] = a[1].reduce_add();
         }
         ae.reduce_add()
+    }
+}
+
+/// One stage of a damped boundary: the modes' exact damped free flow over
+/// tau (`damped::free_flow`; tau < 0 in Yoshida's middle stage, where the
+/// flow grows by e^(zeta w |tau|)).
+fn damped_stage(
+    set: &ModalSet,
+    tau: f64,
+    prev: f64,
+    half_m: &[f64],
+    half_mw2: &[f64],
+    phi: &[Vec<f64>],
+    nc: usize,
+) -> Stage {
+    let n = set.len();
+    let (mut c, mut cv, mut sw, mut ws) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    for k in 0..n {
+        let f = super::damped::free_flow(set.omega[k], set.gamma[k], tau);
+        c.push(f.cq);
+        cv.push(f.cv);
+        sw.push(f.s);
+        ws.push(f.ws);
+    }
+    let mut kick: Vec<f64> = set.mass.iter().map(|m| 0.5 * (prev + tau) / m).collect();
+    let mut gm: Vec<f64> = set.gamma.iter().zip(&set.mass).map(|(g, m)| g * m).collect();
+    let mut gp: Vec<f64> = set.gamma.iter().zip(&set.phi[0]).map(|(g, p)| g * p).collect();
+    pad(&mut c, 1.0);
+    pad(&mut cv, 1.0);
+    for v in [&mut sw, &mut ws, &mut kick, &mut gm, &mut gp] {
+        pad(v, 0.0);
+    }
+    let nb = c.len() / LANES;
+    let blocks: Vec<Block> = (0..nb)
+        .map(|b| {
+            let lane = |v: &[f64]| lanes(v, b);
+            Block {
+                c: lane(&c),
+                sw: lane(&sw),
+                nws: -lane(&ws),
+                kick: lane(&kick),
+                half_m: lane(half_m),
+                half_mw2: lane(half_mw2),
+                phi: lane(&phi[0]),
+            }
+        })
+        .collect();
+    let damp: Vec<DampBlock> = (0..nb)
+        .map(|b| DampBlock {
+            cv: lanes(&cv, b),
+            gm: lanes(&gm, b),
+            gp: lanes(&gp, b),
+        })
+        .collect();
+    let dblocks = if nc == 1 {
+        blocks.iter().copied().zip(damp.iter().copied()).collect()
+    } else {
+        Vec::new()
+    };
+    Stage {
+        tau,
+        blocks,
+        dblocks,
+        damp,
     }
 }

@@ -1,0 +1,233 @@
+//! Boundary dissipation (docs/model.md, Boundary dissipation): each test
+//! carries its source - the free damped oscillator q'' + 2 zeta w q' + w^2
+//! q = 0, whose state (and so its energy 1/2 M (q'^2 + w^2 q^2)) shrinks by
+//! exactly e^(-zeta w T_d) over each damped period T_d = 2 pi / w_d (any
+//! vibration text, e.g. Meirovitch, Fundamentals of Vibrations, 2001,
+//! sec. 2.8), and the energy balance total + dissipated = E_in.
+
+mod common;
+use common::*;
+
+/// One granule on a string kept to its first mode (w_1 = pi sqrt(T/rho)/L
+/// = pi): the granule strikes, rebounds, and leaves the mode vibrating
+/// freely.
+fn single_mode(damping: &str, method: &str, dt: f64, t_end: f64) -> String {
+    format!(
+        r#"
+t_end = {t_end}
+[boundary]
+kind = "string"
+size = [1.0]
+density = 1.0
+tension = 1.0
+modes = [1]
+{damping}
+[[chains]]
+kind = "homogeneous"
+granules = 1
+heavy_mass = 0.2
+velocity = 1.0
+[solver]
+method = "{method}"
+dt = {dt}
+[output]
+every = 1
+"#
+    )
+}
+
+/// E_b(t + T_d) / E_b(t) over the free vibration after the last contact,
+/// against e^(-2 zeta w T_d), for the damping laws that give one zeta.
+#[test]
+fn single_mode_energy_decays_as_the_free_damped_oscillator() {
+    let w = std::f64::consts::PI;
+    let rho = 1.0;
+    for (keys, zeta) in [
+        ("damping_ratio = 0.02", 0.02),
+        ("rayleigh = [0.1, 0.0]", 0.1 / (2.0 * w)),
+        ("rayleigh = [0.0, 0.02]", 0.02 * w / 2.0),
+        ("foundation_damping = 0.2", 0.2 / (2.0 * rho * w)),
+        (
+            "damping_ratio = 0.01\nrayleigh = [0.05, 0.01]\nfoundation_damping = 0.05",
+            0.01 + 0.05 / (2.0 * w) + 0.01 * w / 2.0 + 0.05 / (2.0 * rho * w),
+        ),
+    ] {
+        let wd = w * (1.0 - zeta * zeta).sqrt();
+        let td = 2.0 * std::f64::consts::PI / wd;
+        for method in ["iterative", "splitting"] {
+            // T_d a whole number of steps: E_b(t + T_d) is a table row
+            let steps_per = 2000usize;
+            let dt = td / steps_per as f64;
+            let out = run(&single_mode(keys, method, dt, 12.0 * td));
+            let f = col(&out, "interface", "force");
+            let eb = col(&out, "energy", "boundary");
+            let last = f.iter().rposition(|&x| x != 0.0).expect("a contact");
+            assert!(last + 4 * steps_per < eb.len(), "{keys}: contact too long");
+            let want = (-2.0 * zeta * w * td).exp();
+            let mut worst: f64 = 0.0;
+            for i in (last + 1..eb.len() - steps_per).step_by(97) {
+                let r = eb[i + steps_per] / eb[i];
+                worst = worst.max((r / want - 1.0).abs());
+            }
+            println!("{keys} ({method}): zeta {zeta:.5}, E ratio per period {want:.6}, worst rel. deviation {worst:.2e}");
+            // the free flow is exact in both schemes: rounding only
+            assert!(worst < 1e-9, "{keys} {method}: {worst:e}");
+            // and the energy is not conserved: it does decay
+            assert!(want < 0.9);
+        }
+    }
+}
+
+fn damped_membrane(damping: &str, method: &str, dt: f64, contact: &str) -> String {
+    format!(
+        r#"
+t_end = 40.0
+[boundary]
+kind = "membrane"
+size = [40.0, 40.0]
+density = 0.1
+tension = 0.1
+modes = [16, 16]
+patch_radius = 2.0
+{damping}
+[[chains]]
+kind = "dimer"
+granules = 10
+mass_ratio = 0.5
+velocity = 1.0
+{contact}
+[solver]
+method = "{method}"
+dt = {dt}
+[output]
+every = 10
+"#
+    )
+}
+
+/// total + dissipated = E_in with the boundary damped: the balance error
+/// is the scheme's and falls as dt^2 (the dissipated energy is a trapezoid
+/// of the power sum 2 zeta_n w_n M_n q_n'^2, kept apart from the
+/// energies), with and without contact damping.
+#[test]
+fn energy_balance_holds_with_boundary_damping() {
+    for (name, damping, method, contact) in [
+        ("zeta 0.05, iterative", "damping_ratio = 0.05", "iterative", ""),
+        ("zeta 0.05, splitting", "damping_ratio = 0.05", "splitting", ""),
+        (
+            "rayleigh + foundation, iterative",
+            "rayleigh = [0.02, 0.05]\nfoundation_damping = 0.002",
+            "iterative",
+            "",
+        ),
+        (
+            "rayleigh + foundation, splitting",
+            "rayleigh = [0.02, 0.05]\nfoundation_damping = 0.002",
+            "splitting",
+            "",
+        ),
+        (
+            "zeta 0.05 + restitution 0.8, iterative",
+            "damping_ratio = 0.05",
+            "iterative",
+            "restitution = 0.8\nrestitution_speed = 1.0",
+        ),
+    ] {
+        let errs: Vec<f64> = [0.02, 0.01]
+            .iter()
+            .map(|&dt| {
+                let out = run(&damped_membrane(damping, method, dt, contact));
+                let e_in = out.stat("e_in");
+                let d = out.stat("e_dissipated_end");
+                assert!(d > 0.02 * e_in, "{name}: too little dissipated ({d})");
+                let tot = col(&out, "energy", "total");
+                let dis = col(&out, "energy", "dissipated");
+                let worst = tot
+                    .iter()
+                    .zip(dis)
+                    .map(|(t, d)| (t + d - e_in).abs() / e_in)
+                    .fold(0.0, f64::max);
+                assert!(worst <= out.stat("energy_error") * (1.0 + 1e-9));
+                println!(
+                    "{name} dt {dt}: dissipated {:.4} of E_in, energy_error {:.3e}",
+                    d / e_in,
+                    out.stat("energy_error")
+                );
+                out.stat("energy_error")
+            })
+            .collect();
+        let order = (errs[0] / errs[1]).log2();
+        println!("{name}: order {order:.2}");
+        assert!(errs[1] < 1e-3, "{name}: {errs:?}");
+        assert!(order > 1.7, "{name}: order {order} ({errs:?})");
+    }
+}
+
+/// A zero damping is no damping: the same model, bit for bit, as a scene
+/// without the key (the reference scene, both modal schemes).
+#[test]
+fn zero_boundary_damping_is_bitwise_no_damping() {
+    let base = edit(&reference_toml(), &[("", "t_end", "8.0")]);
+    for method in ["iterative", "splitting"] {
+        let plain = edit(&base, &[("solver", "method", &format!("\"{method}\""))]);
+        let a = run(&plain);
+        for (key, value) in [
+            ("damping_ratio", "0.0"),
+            ("rayleigh", "[0.0, 0.0]"),
+            ("foundation_damping", "0.0"),
+        ] {
+            let b = run(&edit(&plain, &[("boundary", key, value)]));
+            for (table, column) in [
+                ("energy", "total"),
+                ("energy", "boundary"),
+                ("interface", "force"),
+            ] {
+                let (x, y) = (col(&a, table, column), col(&b, table, column));
+                assert_eq!(x.len(), y.len());
+                assert!(
+                    x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{method} {key}: {table}.{column} moved"
+                );
+            }
+            assert!(b.table("energy").unwrap().f64("dissipated").is_none());
+            assert_eq!(
+                a.stat("transmitted_fraction").to_bits(),
+                b.stat("transmitted_fraction").to_bits()
+            );
+        }
+    }
+}
+
+#[test]
+fn boundary_damping_is_refused_where_it_does_not_apply() {
+    let base = edit(&reference_toml(), &[("", "t_end", "1.0")]);
+    let cases = [
+        // a wall has no modes to damp
+        (on_wall(&base) + "\n", "boundary", "damping_ratio", "0.1", "boundary.damping_ratio"),
+        (base.clone(), "boundary", "rayleigh", "[0.1]", "boundary.rayleigh"),
+        (base.clone(), "boundary", "damping_ratio", "-0.1", "boundary.damping_ratio"),
+    ];
+    for (toml, section, key, value, want) in cases {
+        let toml = edit(&toml, &[(section, key, value)]);
+        let err = granrs::Scene::from_toml_str(&toml)
+            .and_then(|s| granrs::compile(&s).map(|_| ()))
+            .expect_err(key);
+        assert_eq!(err.key, want, "{key} = {value}: {err}");
+    }
+    // the response representation has no damped kernel yet
+    for kernel in ["exact", "modes"] {
+        let toml = edit(
+            &base,
+            &[
+                ("boundary", "representation", "\"response\""),
+                ("boundary", "kernel", &format!("\"{kernel}\"")),
+                ("boundary", "foundation_damping", "0.1"),
+                ("solver", "method", "\"iterative\""),
+            ],
+        );
+        let err = granrs::Scene::from_toml_str(&toml)
+            .and_then(|s| granrs::compile(&s).map(|_| ()))
+            .expect_err(kernel);
+        assert_eq!(err.key, "boundary.foundation_damping", "{kernel}: {err}");
+    }
+}
