@@ -112,8 +112,18 @@ every = 10
 #[test]
 fn energy_balance_holds_with_boundary_damping() {
     for (name, damping, method, contact) in [
-        ("zeta 0.05, iterative", "damping_ratio = 0.05", "iterative", ""),
-        ("zeta 0.05, splitting", "damping_ratio = 0.05", "splitting", ""),
+        (
+            "zeta 0.05, iterative",
+            "damping_ratio = 0.05",
+            "iterative",
+            "",
+        ),
+        (
+            "zeta 0.05, splitting",
+            "damping_ratio = 0.05",
+            "splitting",
+            "",
+        ),
         (
             "rayleigh + foundation, iterative",
             "rayleigh = [0.02, 0.05]\nfoundation_damping = 0.002",
@@ -149,9 +159,18 @@ fn energy_balance_holds_with_boundary_damping() {
                     .fold(0.0, f64::max);
                 assert!(worst <= out.stat("energy_error") * (1.0 + 1e-9));
                 println!(
-                    "{name} dt {dt}: dissipated {:.4} of E_in, energy_error {:.3e}",
+                    "{name} dt {dt}: dissipated {:.4} of E_in, energy_error {:.3e}, at the end {:.3e}",
                     d / e_in,
-                    out.stat("energy_error")
+                    out.stat("energy_error"),
+                    out.stat("energy_error_end")
+                );
+                // at the end, after the boundary has taken and dissipated
+                // a third of E_in, the balance still holds to the
+                // scheme's error (without the boundary's dissipated energy
+                // it would be off by that third)
+                assert!(
+                    !contact.is_empty()
+                        || out.stat("energy_error_end") < 1e-5 * (dt / 0.01).powi(2)
                 );
                 out.stat("energy_error")
             })
@@ -203,9 +222,27 @@ fn boundary_damping_is_refused_where_it_does_not_apply() {
     let base = edit(&reference_toml(), &[("", "t_end", "1.0")]);
     let cases = [
         // a wall has no modes to damp
-        (on_wall(&base) + "\n", "boundary", "damping_ratio", "0.1", "boundary.damping_ratio"),
-        (base.clone(), "boundary", "rayleigh", "[0.1]", "boundary.rayleigh"),
-        (base.clone(), "boundary", "damping_ratio", "-0.1", "boundary.damping_ratio"),
+        (
+            on_wall(&base) + "\n",
+            "boundary",
+            "damping_ratio",
+            "0.1",
+            "boundary.damping_ratio",
+        ),
+        (
+            base.clone(),
+            "boundary",
+            "rayleigh",
+            "[0.1]",
+            "boundary.rayleigh",
+        ),
+        (
+            base.clone(),
+            "boundary",
+            "damping_ratio",
+            "-0.1",
+            "boundary.damping_ratio",
+        ),
     ];
     for (toml, section, key, value, want) in cases {
         let toml = edit(&toml, &[(section, key, value)]);

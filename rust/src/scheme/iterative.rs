@@ -342,7 +342,12 @@ impl Iterative {
                 .collect();
         }
         if damped && nc == 1 {
-            me.dblocks = me.blocks.iter().copied().zip(me.damp.iter().copied()).collect();
+            me.dblocks = me
+                .blocks
+                .iter()
+                .copied()
+                .zip(me.damp.iter().copied())
+                .collect();
         }
         if nc > 1 {
             me.chain_blocks = (0..me.blocks.len() * nc)

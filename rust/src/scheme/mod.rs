@@ -183,7 +183,11 @@ impl Scheme {
         }
         if let Some(p) = self.boundary_power() {
             // the contacts' power (set just above) plus the boundary's
-            s.p_diss = if self.damping.is_some() { s.p_diss + p } else { p };
+            s.p_diss = if self.damping.is_some() {
+                s.p_diss + p
+            } else {
+                p
+            };
         }
         self.n += 1;
         s.t = t_new;

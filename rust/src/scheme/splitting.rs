@@ -255,7 +255,12 @@ impl Splitting {
                 }
             })
             .collect();
-        let mut gm: Vec<f64> = set.gamma.iter().zip(&set.mass).map(|(g, m)| g * m).collect();
+        let mut gm: Vec<f64> = set
+            .gamma
+            .iter()
+            .zip(&set.mass)
+            .map(|(g, m)| g * m)
+            .collect();
         let p_const = (0..set.gamma.len())
             .map(|k| set.gamma[k] * set.phi[0][k] * set.phi[0][k] / set.mass[k])
             .sum();
@@ -432,9 +437,9 @@ impl Splitting {
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].dblocks[..nb];
-        let [aw, asum, ae, ad, ag] = self
-            .partials_d
-            .run(q, v, blocks, |q, v, blocks| pass_chunk_damped(q, v, blocks, f0));
+        let [aw, asum, ae, ad, ag] = self.partials_d.run(q, v, blocks, |q, v, blocks| {
+            pass_chunk_damped(q, v, blocks, f0)
+        });
         self.acc_w[0] = aw.reduce_add();
         self.acc_s[0] = asum.reduce_add();
         self.acc_d = ad.reduce_add();
@@ -526,8 +531,18 @@ fn damped_stage(
         ws.push(f.ws);
     }
     let mut kick: Vec<f64> = set.mass.iter().map(|m| 0.5 * (prev + tau) / m).collect();
-    let mut gm: Vec<f64> = set.gamma.iter().zip(&set.mass).map(|(g, m)| g * m).collect();
-    let mut gp: Vec<f64> = set.gamma.iter().zip(&set.phi[0]).map(|(g, p)| g * p).collect();
+    let mut gm: Vec<f64> = set
+        .gamma
+        .iter()
+        .zip(&set.mass)
+        .map(|(g, m)| g * m)
+        .collect();
+    let mut gp: Vec<f64> = set
+        .gamma
+        .iter()
+        .zip(&set.phi[0])
+        .map(|(g, p)| g * p)
+        .collect();
     pad(&mut c, 1.0);
     pad(&mut cv, 1.0);
     for v in [&mut sw, &mut ws, &mut kick, &mut gm, &mut gp] {
