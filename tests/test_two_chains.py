@@ -135,3 +135,29 @@ def test_arrival_relative_to_the_source_w(run):
     assert src["delay_w"][0] == 0.0
     rec = table.filter(pl.col("chain") > 0)
     assert np.all(np.abs(rec["delay_w"].to_numpy() / rec["d_over_c"].to_numpy() - 1.0) < 0.05)
+
+
+def test_a_chain_driven_by_a_pulse_or_a_striker_is_excited():
+    # the core counts a pulse, a force table, a striker and initial
+    # velocities as excitation; so does the analysis (not velocity alone)
+    driven = {**granule(SOURCE_X, 0.0), "pulse": {"amplitude": 1.0, "duration": 0.05}}
+    struck = {**granule(SOURCE_X + 6.0, 0.0), "striker": {"mass": 1e-3, "velocity": 1.0}}
+    quiet = granule(SOURCE_X + 12.0, 0.0)
+    scene = granrs.Scene.from_dict(
+        {
+            "units": "scaled",
+            "t_end": 0.2,
+            "boundary": {
+                "kind": "membrane",
+                "size": [L, L],
+                "density": DENSITY,
+                "tension": TENSION,
+                "modes": [16, 16],
+                "load": "disk",
+                "patch_radius": PATCH,
+            },
+            "chains": [driven, struck, quiet],
+            "solver": {"method": "iterative", "dt": 2e-4},
+        }
+    )
+    assert chains.excited_chains(granrs.simulate(scene, progress=False)) == [0, 1]

@@ -1,6 +1,7 @@
 """Several chains on one boundary: energy exchange and wave arrival.
 
-A chain with ``velocity = 0`` is *unexcited*: it only receives energy
+A chain that nothing sets in motion (no impact velocity, initial
+velocities, striker, pulse or force table) is *unexcited*: it only receives energy
 through the boundary. With no precompression and a contact force
 ``F = k max(d, 0)^(3/2) >= 0``, its last granule is pushed only while the
 boundary moves *towards* it (``w_contact < 0``; w is positive in the
@@ -86,9 +87,26 @@ def contact_points(result: Result) -> np.ndarray:
 
 
 def excited_chains(result: Result) -> list[int]:
-    """Indices of the chains with a non-zero impact velocity."""
+    """Indices of the chains that something sets in motion: an impact
+    velocity, a list of initial velocities, a striker, a force pulse or a
+    force table (the core's own rule; the others are receivers)."""
     data = _scene_dict(result)
-    return [j for j, c in enumerate(data.get("chains", [])) if float(c.get("velocity", 0.0) or 0.0) != 0.0]
+    return [j for j, c in enumerate(data.get("chains", [])) if _is_excited(c)]
+
+
+def _is_excited(chain: dict) -> bool:
+    def nonzero(x: Any) -> bool:
+        return float(x or 0.0) != 0.0
+
+    striker = chain.get("striker") or {}
+    pulse = chain.get("pulse") or {}
+    return (
+        nonzero(chain.get("velocity", 0.0))
+        or any(nonzero(v) for v in chain.get("velocities") or [])
+        or nonzero(striker.get("velocity", 0.0))
+        or nonzero(pulse.get("amplitude", 0.0))
+        or any(len(row) > 1 and nonzero(row[1]) for row in chain.get("force_table") or [])
+    )
 
 
 # -- energy received -----------------------------------------------------------
