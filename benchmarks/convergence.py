@@ -324,6 +324,11 @@ def plot(df, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from granrs.plots import JOURNAL_RC
+
+    # fonts >= 9 pt at the saved size, as every granrs figure
+    matplotlib.rcParams.update(JOURNAL_RC)
+
     scenes = df["scene"].unique(maintain_order=True).to_list()
     fig, axes = plt.subplots(len(scenes), 2, figsize=(10, 3.8 * len(scenes)), squeeze=False)
     col = {"iterative": "C0", "splitting": "C1", "splitting4": "C2"}
@@ -359,9 +364,9 @@ def plot(df, path):
                 ax.loglog(x0, yc * (x0 / xc) ** (-p), ls, color="grey", lw=0.9, label=f"slope {p:g}")
             ax.set_xlabel(f"steps per fastest contact (dt = {tc:.3f} / n)")
             ax.set_ylabel(lab)
-            ax.set_title(f"{scene}: {lab}", fontsize=9)
+            ax.set_title(f"{scene}: {lab}")
             ax.grid(True, which="major", alpha=0.3)
-            ax.legend(fontsize=7)
+            ax.legend(loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

@@ -38,6 +38,8 @@ import polars as pl
 import granrs
 
 STEPS_PER_CONTACT = 200
+# transmitted fraction of the untruncated boundary (docs/accuracy.md, section 2)
+EXACT_LIMIT = 0.3774111514
 
 
 def scene(m, load, per_contact):
@@ -155,6 +157,11 @@ def plot(df, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from granrs.plots import JOURNAL_RC
+
+    # fonts >= 9 pt at the saved size, as every granrs figure
+    matplotlib.rcParams.update(JOURNAL_RC)
+
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for load, c, mk in (("disk", "C0", "o"), ("point", "C3", "s")):
         sub = df.filter(pl.col("load") == load).sort("m")
@@ -174,15 +181,18 @@ def plot(df, path):
             axes[1].loglog(
                 x, np.maximum(y, 1e-16), ":", marker="x", color=c, lw=1, label=f"{load}: over doublings m -> 2m"
             )
+    # the untruncated value: the exact-kernel response run extrapolated to
+    # dt -> 0 (python benchmarks/bench_response.py, time-step section)
+    axes[0].axhline(EXACT_LIMIT, color="k", ls="--", lw=0.8, label=f"no modes (exact kernel): {EXACT_LIMIT:.7f}")
     axes[0].set_xlabel("modes per direction m (modes = [m, m]; kept (m/2)^2)")
     axes[0].set_ylabel("transmitted fraction at t_end = 150")
-    axes[0].set_title("reference scene: transmitted fraction vs mode count", fontsize=9)
+    axes[0].set_title("reference scene: transmitted fraction vs mode count")
     axes[1].set_xlabel("m (geometric mean of successive counts)")
     axes[1].set_ylabel("|difference between successive counts|")
-    axes[1].set_title("successive differences", fontsize=9)
+    axes[1].set_title("successive differences")
     for ax in axes:
         ax.grid(True, which="major", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

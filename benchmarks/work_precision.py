@@ -413,6 +413,11 @@ def plot(df, floors, path, granrs_time):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from granrs.plots import JOURNAL_RC
+
+    # fonts >= 9 pt at the saved size, as every granrs figure
+    matplotlib.rcParams.update(JOURNAL_RC)
+
     scenes = [s for s in ("membrane", "chain") if s in df["scene"].unique().to_list()]
     fig, axes = plt.subplots(len(scenes), 3, figsize=(13, 3.9 * len(scenes)), squeeze=False)
     style = {
@@ -451,18 +456,16 @@ def plot(df, floors, path, granrs_time):
                 fl = floors.get((scene, meas, key))
                 if fl:
                     ax.axhline(max(fl, 1e-16), color="k", ls=lsty, lw=0.8, label=lab)
-            ax.set_xlabel(
-                f"wall time [s] (granrs: {'stepping loop' if granrs_time == 'core' else 'whole call'})", fontsize=8
-            )
+            ax.set_xlabel(f"wall time [s] (granrs: {'stepping loop' if granrs_time == 'core' else 'whole call'})")
             lab = MEASURE_LABEL[meas] if meas != "fraction_error" else FRACTION_NAME[scene] + " error"
-            ax.set_ylabel(lab, fontsize=8)
-            ax.set_title(f"{scene}: {lab}", fontsize=9)
+            ax.set_ylabel(lab)
+            ax.set_title(f"{scene}: {lab}")
             ax.grid(True, which="major", alpha=0.3)
     handles = {}
     for ax in np.ravel(axes):
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
-    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=5, fontsize=8, frameon=False)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=5, frameon=False)
     fig.tight_layout(rect=(0, 0.07 if len(scenes) > 1 else 0.12, 1, 1))
     fig.savefig(path, dpi=80)
     plt.close(fig)
