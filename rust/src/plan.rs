@@ -126,23 +126,13 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
     }
     let modes = modes_bytes(model, solver);
     let field = field_eval_bytes(model);
-    if let BoundaryModel::Response(_) = &model.boundary {
-        if modes + field > limit {
-            return Err(SceneError::new(
-                if field > modes { "output.field_grid" } else { "t_end" },
-                format!(
-                    "the run would need {} for its response kernel and history and {} for the field, above output.max_memory = {}: shorten the run or raise solver.dt, or raise output.max_memory",
-                    gb(modes),
-                    gb(field),
-                    gb(limit)
-                ),
-            )
-            .with_allowed(format!("a plan of at most {}", gb(limit))));
-        }
-    }
-    if field > limit || modes + field > limit {
+    if modes + field > limit {
+        // the part that dominates names the key to change
+        let response = matches!(model.boundary, BoundaryModel::Response(_));
         let key = if field > modes {
             "output.field_grid"
+        } else if response {
+            "t_end"
         } else if scene
             .boundary
             .flexible()
@@ -152,10 +142,18 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
         } else {
             "boundary.modes"
         };
+        let (what, remedy) = if response {
+            (
+                "its response kernel and history",
+                "shorten the run or raise solver.dt",
+            )
+        } else {
+            ("its modes", "use fewer modes")
+        };
         return Err(SceneError::new(
             key,
             format!(
-                "the run would need {} for its modes and {} for the field evaluator, above output.max_memory = {}: use fewer modes or a coarser field grid, or raise output.max_memory",
+                "the run would need {} for {what} and {} for the field evaluator, above output.max_memory = {}: {remedy} or a coarser field grid, or raise output.max_memory",
                 gb(modes),
                 gb(field),
                 gb(limit)
