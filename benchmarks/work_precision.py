@@ -551,61 +551,15 @@ def main(argv=None):
             f"energy error {ref['energy_error']:.2e}, {FRACTION_NAME[name]} {ref['fraction']:.12f}",
             flush=True,
         )
-        # independent check inside granrs: fixed-step splitting4, no event location
-        chk = run_granrs(name, scene, model, "splitting4", self_dt, None, 1)
-        dv = float(np.max(np.abs(chk["v"] - ref["interp"](chk["t"]))))
-        df_ = abs(chk["fraction"] - ref["fraction"])
-        print(
-            f"self-check granrs splitting4 dt {self_dt:.3g}: |fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}, energy error {chk['energy_error']:.2e}"
-        )
-        cross.append(
-            {
-                "scene": name,
-                "check": f"granrs splitting4 dt={self_dt:.6g}",
-                "fraction_diff": df_,
-                "velocity_diff": dv,
-                "energy_error": chk["energy_error"],
-                "seconds": chk["wall_seconds"],
-                "ref_energy_error": ref["energy_error"],
-                "ref_fraction": ref["fraction"],
-                "ref_seconds": ref["wall_seconds"],
-            }
-        )
-        chk = run_granrs(name, scene, model, "adaptive", None, 1e-12, 1)
-        dv = float(np.max(np.abs(chk["v"] - ref["interp"](chk["t"]))))
-        df_ = abs(chk["fraction"] - ref["fraction"])
-        print(
-            f"cross-check granrs adaptive tol 1e-12: |fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}, energy error {chk['energy_error']:.2e}"
-        )
-        cross.append(
-            {
-                "scene": name,
-                "check": "granrs adaptive tol=1e-12",
-                "fraction_diff": df_,
-                "velocity_diff": dv,
-                "energy_error": chk["energy_error"],
-                "seconds": chk["wall_seconds"],
-                "ref_energy_error": ref["energy_error"],
-                "ref_fraction": ref["fraction"],
-                "ref_seconds": ref["wall_seconds"],
-            }
-        )
-        for rt in cross_rtols:
-            chk = run_scipy(name, model, args.t_end, "DOP853", rt, max(cap, 600.0), 1, atol_cap=True)
-            if chk["status"] != "ok":
-                print(f"cross-check DOP853 rtol {rt:g}: {chk['status']}")
-                continue
+
+        def against_reference(label, chk):
+            """The differences of a check run to the reference, kept as a row."""
             dv = float(np.max(np.abs(chk["v"] - ref["interp"](chk["t"]))))
             df_ = abs(chk["fraction"] - ref["fraction"])
-            print(
-                f"cross-check scipy DOP853 rtol {rt:g}: {chk['wall_seconds']:.1f} s, {chk['nfev']} f-evals, energy error {chk['energy_error']:.2e}, "
-                f"|fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}",
-                flush=True,
-            )
             cross.append(
                 {
                     "scene": name,
-                    "check": f"scipy DOP853 rtol={rt:g}",
+                    "check": label,
                     "fraction_diff": df_,
                     "velocity_diff": dv,
                     "energy_error": chk["energy_error"],
@@ -614,6 +568,30 @@ def main(argv=None):
                     "ref_fraction": ref["fraction"],
                     "ref_seconds": ref["wall_seconds"],
                 }
+            )
+            return df_, dv
+
+        # independent check inside granrs: fixed-step splitting4, no event location
+        chk = run_granrs(name, scene, model, "splitting4", self_dt, None, 1)
+        df_, dv = against_reference(f"granrs splitting4 dt={self_dt:.6g}", chk)
+        print(
+            f"self-check granrs splitting4 dt {self_dt:.3g}: |fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}, energy error {chk['energy_error']:.2e}"
+        )
+        chk = run_granrs(name, scene, model, "adaptive", None, 1e-12, 1)
+        df_, dv = against_reference("granrs adaptive tol=1e-12", chk)
+        print(
+            f"cross-check granrs adaptive tol 1e-12: |fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}, energy error {chk['energy_error']:.2e}"
+        )
+        for rt in cross_rtols:
+            chk = run_scipy(name, model, args.t_end, "DOP853", rt, max(cap, 600.0), 1, atol_cap=True)
+            if chk["status"] != "ok":
+                print(f"cross-check DOP853 rtol {rt:g}: {chk['status']}")
+                continue
+            df_, dv = against_reference(f"scipy DOP853 rtol={rt:g}", chk)
+            print(
+                f"cross-check scipy DOP853 rtol {rt:g}: {chk['wall_seconds']:.1f} s, {chk['nfev']} f-evals, energy error {chk['energy_error']:.2e}, "
+                f"|fraction diff| {df_:.2e}, max |velocity diff| {dv:.2e}",
+                flush=True,
             )
 
         def record(family, method, kind, setting, r, note=""):
