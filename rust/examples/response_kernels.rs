@@ -123,24 +123,15 @@ fn main() {
         dt,
         3000,
     );
-    report(
-        "string, L = 200, point load",
-        &Geometry {
-            size: Some(vec![200.0]),
-            contacts: vec![vec![100.0]],
-            patch_radius: 0.0,
-        },
-        &string,
-        dt,
-        15000,
-    );
+    let segment = Geometry {
+        size: Some(vec![200.0]),
+        contacts: vec![vec![100.0]],
+        patch_radius: 0.0,
+    };
+    report("string, L = 200, point load", &segment, &string, dt, 15000);
     report(
         "string, L = 200, point load, t_end 600",
-        &Geometry {
-            size: Some(vec![200.0]),
-            contacts: vec![vec![100.0]],
-            patch_radius: 0.0,
-        },
+        &segment,
         &string,
         dt,
         60000,
