@@ -31,6 +31,7 @@ def load(name: str) -> ModuleType:
         ("foundation_sweep", ["--quick"], ["residual.parquet", "sweep/summary.parquet"]),
         ("breather", ["--quick"], ["granule_energy.parquet", "spectrogram.parquet", "sweep/summary.parquet"]),
         ("boundaries", [], ["partition.parquet", "sweep/summary.parquet"]),
+        ("damped_dimer", ["--quick"], ["sweep.parquet", "e_0.8/energy.parquet"]),
     ],
 )
 def test_example_writes_its_figure_tables_and_numbers(
@@ -53,3 +54,21 @@ def test_boundaries_partitions_add_up(tmp_path: Path) -> None:
     assert (total - 1.0).abs().max() < 1e-4
     flexible = partition.filter(pl.col("label").is_in(["string", "membrane", "plate"]))
     assert (flexible["transmitted_fraction"] > 0.2).all()
+
+
+def test_damped_dimer_loses_more_as_restitution_falls(tmp_path: Path) -> None:
+    """The energy balance closes (transmitted + reflected + interface +
+    dissipated = E_in, to the run's energy error) and less restitution
+    dissipates more and transmits less, at both mass ratios."""
+    load("damped_dimer").main(["--quick", "--out", str(tmp_path)])
+    numbers = json.loads((tmp_path / "numbers.json").read_text())
+    for eps in ("0.5", "0.6"):
+        rows = [numbers["sweep"][f"eps={eps},e={e}"] for e in ("1", "0.9", "0.8")]
+        assert rows[0]["dissipated"] == 0.0
+        assert rows[0]["dissipated"] < rows[1]["dissipated"] < rows[2]["dissipated"]
+        assert rows[0]["transmitted"] > rows[1]["transmitted"] > rows[2]["transmitted"]
+    for run in numbers["detailed"].values():
+        e_in = run["e_in"]
+        closed = run["transmitted_fraction"] + run["reflected_fraction"] + run["e_dissipated_end"] / e_in
+        # the interface holds almost nothing at t_end (the chain has left)
+        assert abs(closed - 1.0) < 1e-3 + 2 * run["energy_error"]
