@@ -32,6 +32,11 @@ pub struct Bookkeeping {
     /// power at the last step, for the trapezoid sums of the energy balance.
     #[serde(default)]
     pub p_balance: [f64; 3],
+    /// Each chain's boundary displacement at t = 0 (non-zero only on a
+    /// precompressed flexible boundary), for the energies above the static
+    /// state (`solve::dynamic_partition`).
+    #[serde(default)]
+    pub w0: Vec<f64>,
 }
 
 /// The stepper's part: a fixed-step scheme's stored pair and time count, or

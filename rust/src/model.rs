@@ -113,6 +113,9 @@ pub struct Model {
     /// Elastic energy of the static configuration at t = 0 (chains,
     /// interfaces and boundary; 0 without precompression).
     pub e_static: f64,
+    /// A modal boundary's static deflection under the precompressions
+    /// (None without precompression or on a wall).
+    pub static_boundary: Option<crate::precompression::StaticDeflection>,
 }
 
 impl Model {
@@ -312,6 +315,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     let mut contacts: Vec<Vec<f64>> = Vec::new();
     let (mut alpha, mut drives) = (Vec::new(), Vec::new());
     let mut e_static = 0.0;
+    let mut f0s = Vec::with_capacity(raw.len());
     for (ci, c) in raw.iter().enumerate() {
         chains.push(ChainModel {
             offset: mass.len(),
@@ -326,6 +330,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         k.extend(c.k.iter().map(|x| x / ku));
         k.push(c.k_b / ku);
         let f0 = c.precompression / s.force();
+        f0s.push(f0);
         if f0 > 0.0 {
             // u is measured from the static configuration: each contact
             // starts at its static overlap (F0/k)^(2/3) (`precompression`)
@@ -550,6 +555,13 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         breather_granules: o.breather_granules as usize,
         max_memory: o.max_memory(),
     };
+    let static_boundary = match &boundary {
+        BoundaryModel::Modal(set) => crate::precompression::modal_static(set, &f0s),
+        _ => None,
+    };
+    if let Some(st) = &static_boundary {
+        e_static += st.energy;
+    }
     let inv_mass = mass.iter().map(|m| 1.0 / m).collect();
     Ok(Model {
         name: scene.name.clone(),
@@ -570,6 +582,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         damping,
         drives,
         e_static,
+        static_boundary,
     })
 }
 

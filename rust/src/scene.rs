@@ -1030,19 +1030,11 @@ fn validate_excitation(
         }
         _ => {}
     }
-    if common.precompression.is_some_and(|f| f > 0.0) {
-        if scene.boundary.flexible().is_some() && !scene.is_response() {
-            return Err(SceneError::new(
-                key("precompression"),
-                "is built for a wall only so far (the modal static deflection is not yet): use boundary.kind = \"wall\"",
-            ));
-        }
-        if scene.is_response() {
-            return Err(SceneError::new(
-                key("precompression"),
-                "is not built for a response boundary (its convolution starts from a boundary at rest, not from a static deflection): use boundary.representation = \"modes\"",
-            ));
-        }
+    if common.precompression.is_some_and(|f| f > 0.0) && scene.is_response() {
+        return Err(SceneError::new(
+            key("precompression"),
+            "is not built for a response boundary (its convolution starts from a boundary at rest, not from a static deflection): use boundary.representation = \"modes\"",
+        ));
     }
     Ok(())
 }

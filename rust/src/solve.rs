@@ -158,6 +158,7 @@ pub fn run(
         power,
         wall_seconds: 0.0,
         p_balance: balance_powers(model, &s),
+        w0: s.w_c.clone(),
     };
     let mut rec = Recorder::new(model, solver, observer.stream_rows());
     rec.record(model, &s);
@@ -202,6 +203,34 @@ fn balance_powers(model: &Model, s: &State) -> [f64; 3] {
         }
     }
     [p, p_dyn, s.p_diss]
+}
+
+/// Chains', interfaces' and boundary's energies above the static state of
+/// a precompressed scene. The conserved energy is then H = E - sum_c F0_c
+/// u_0c (the static force as a potential), and H - H(t = 0) = E_in. Its
+/// linear part is shared out along the load path - each contact takes
+/// -F0 times its overlap's change, the boundary -F0 times its deflection's
+/// - so that every part is its own energy's excess over the static one
+/// minus the static force's work through it: zero at rest, and of second
+/// order in the departure from equilibrium (the static force's work on the
+/// boundary is not transmitted energy).
+fn dynamic_partition(model: &Model, s: &State, book: &Bookkeeping) -> (f64, f64, f64) {
+    let (mut chains, mut iface, mut boundary) = (0.0, 0.0, s.e_boundary - book.eb0);
+    for (c, ch) in model.chains.iter().enumerate() {
+        let f0 = model.drives.as_ref().map_or(0.0, |d| d[c].f0);
+        let w0 = book.w0.get(c).copied().unwrap_or(0.0);
+        // at t = 0 every granule of the chain stands at w0
+        let (du_first, du_last) = (s.u[ch.offset] - w0, s.u[ch.last()] - w0);
+        let dw = s.w_c[c] - w0;
+        let inner: f64 = (ch.offset..ch.last())
+            .map(|i| 0.4 * f0 * crate::precompression::static_overlap(f0, model.k[i]))
+            .sum();
+        let last = 0.4 * f0 * crate::precompression::static_overlap(f0, model.k[ch.last()]);
+        chains += s.kinetic[c] + s.potential[c] - inner - f0 * (du_first - du_last);
+        iface += s.interface[c] - last - f0 * (du_last - dw);
+        boundary -= f0 * dw;
+    }
+    (chains, iface, boundary)
 }
 
 /// |E + D - W - E0|: the departure from the energy balance.
@@ -406,6 +435,12 @@ fn summarize(
         .collect();
     let e_chains: f64 = chains_end.iter().sum();
     let e_iface: f64 = s.interface.iter().sum();
+    // the fractions: of the energies above a precompressed static state
+    let (f_chains, f_iface, f_boundary) = if model.e_static > 0.0 {
+        dynamic_partition(model, s, book)
+    } else {
+        (e_chains, e_iface, s.e_boundary)
+    };
     let is_modal = matches!(
         model.boundary,
         BoundaryModel::Modal(_) | BoundaryModel::Response(_)
@@ -424,17 +459,9 @@ fn summarize(
     put("e_boundary_end", num(s.e_boundary * eu));
     put("e_chains_end", num(e_chains * eu));
     put("e_interface_end", num(e_iface * eu));
-    put(
-        "transmitted_fraction",
-        num(if model.e_static > 0.0 {
-            // the change of the boundary's energy from its static state
-            (s.e_boundary - eb0) / e_in
-        } else {
-            s.e_boundary / e_in
-        }),
-    );
-    put("reflected_fraction", num(e_chains / e_in));
-    put("interface_fraction", num(e_iface / e_in));
+    put("transmitted_fraction", num(f_boundary / e_in));
+    put("reflected_fraction", num(f_chains / e_in));
+    put("interface_fraction", num(f_iface / e_in));
     put("energy_error", num(err_max));
     put(
         "energy_error_end",

@@ -38,7 +38,8 @@ pub struct State {
 }
 
 impl State {
-    /// At t = 0: at rest but for each chain's impact velocity.
+    /// At t = 0: at rest but for each chain's impact velocity (on a
+    /// precompressed boundary, at rest in its static configuration).
     pub fn new(model: &Model) -> State {
         // whole lanes for the granule passes; the padding stays at rest
         let g = crate::scheme::granules::padded(model.granules());
@@ -50,14 +51,24 @@ impl State {
                 Some(vs) => v[ch.range()].copy_from_slice(vs),
             }
         }
+        // a precompressed boundary stands deflected: every chain starts
+        // translated by the static deflection under it (`precompression`)
+        let mut u = vec![0.0; g];
+        let mut w_c = vec![0.0; c];
+        if let Some(st) = &model.static_boundary {
+            for (ch, &w) in model.chains.iter().zip(&st.w) {
+                u[ch.range()].fill(w);
+            }
+            w_c.copy_from_slice(&st.w);
+        }
         State {
             t: 0.0,
-            u: vec![0.0; g],
+            u,
             v,
             a: vec![0.0; g],
             f: vec![0.0; g],
             d: vec![0.0; g],
-            w_c: vec![0.0; c],
+            w_c,
             wdot_c: vec![0.0; c],
             kinetic: vec![0.0; c],
             potential: vec![0.0; c],

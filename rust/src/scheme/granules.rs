@@ -432,7 +432,8 @@ impl Granules {
     #[inline]
     pub fn rigid_contacts(&self, s: &mut State) {
         for (c, &(last, k, gap)) in self.ends.iter().enumerate() {
-            let d = s.u[last] - gap;
+            // w_c is 0 but on a precompressed boundary at t = 0 (u - 0 is u)
+            let d = s.u[last] - s.w_c[c] - gap;
             let f = if k == 0.0 { 0.0 } else { hertz_force(k, d) };
             s.d[last] = d;
             s.f[last] = f;

@@ -21,6 +21,7 @@ pub mod splitting;
 use crate::contact::{hertz_force, hertz_potential};
 use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
+use crate::precompression::StaticDeflection;
 use crate::scene::Method;
 use crate::solver::Solver;
 use crate::state::{ModalState, State};
@@ -138,14 +139,17 @@ impl Scheme {
     /// Forces, energies and the scheme's own modal pair at t = 0.
     pub fn init(&mut self, model: &Model, s: &mut State) {
         self.chains.contacts(s);
-        // at t = 0 every boundary is at rest (w = 0), so its contacts are
-        // those of a wall
+        // at t = 0 every boundary is at rest (w = 0, or its static
+        // deflection), so its contacts are those of a wall
         self.chains.rigid_contacts(s);
         match &mut self.kind {
             Kind::Iterative(it) => it.init(model, s),
             Kind::Splitting(sp) => sp.init(model, s),
             Kind::Response(r) => r.init(model, s),
             Kind::Verlet(_) => {}
+        }
+        if let Some(st) = &model.static_boundary {
+            self.settle(model, s, st);
         }
         self.drive_at(model, s.t);
         if let Some(d) = &mut self.damping {
@@ -157,6 +161,40 @@ impl Scheme {
             d.finish(model, s);
         }
         self.start_at(s.t);
+    }
+
+    /// Start a precompressed boundary at rest under the static forces: the
+    /// iterative scheme's first-order hold is exact for a constant force, so
+    /// it starts at the continuous static solution; a splitting scheme at
+    /// its own discrete equilibrium (`Splitting::settle_static`), with the
+    /// chains resting on the deflection that equilibrium gives.
+    fn settle(&mut self, model: &Model, s: &mut State, st: &StaticDeflection) {
+        match &mut self.kind {
+            Kind::Iterative(it) => {
+                it.import(model, s, &st.modes);
+                s.w_c.copy_from_slice(&st.w);
+            }
+            Kind::Splitting(sp) => {
+                let forces: Vec<f64> = model.chains.iter().map(|c| s.f[c.last()]).collect();
+                let w = sp.settle_static(&forces, &st.modes);
+                for (ch, &w) in model.chains.iter().zip(&w) {
+                    s.u[ch.range()].fill(w);
+                }
+                s.w_c.copy_from_slice(&w);
+            }
+            Kind::Response(_) | Kind::Verlet(_) => return,
+        }
+        let mut m = ModalState::zeros(st.modes.q.len());
+        self.export(model, s, &mut m);
+        s.e_boundary = match &model.boundary {
+            BoundaryModel::Modal(set) => (0..m.q.len())
+                .map(|k| {
+                    let (w, mk) = (set.omega[k], set.mass[k]);
+                    0.5 * mk * (m.v[k] * m.v[k] + w * w * m.q[k] * m.q[k])
+                })
+                .sum(),
+            _ => st.energy,
+        };
     }
 
     /// The drive forces at time t, for the next pass (nothing when the

@@ -577,12 +577,7 @@ impl Splitting {
             self.f_old[j] = s.f[ch.last()];
         }
         let damped = self.damped();
-        let e_partial = match (nc == 1, damped) {
-            (true, false) => self.pass_single(stage),
-            (true, true) => self.pass_single_damped(stage),
-            (false, false) => self.pass_multi::<false>(stage),
-            (false, true) => self.pass_multi::<true>(stage),
-        };
+        let e_partial = self.pass(stage);
         for (j, ch) in model.chains.iter().enumerate() {
             let d = s.u[ch.last()] - self.acc_w[j] - model.gap[ch.last()];
             set_boundary_contact(model, s, j, d);
@@ -605,6 +600,64 @@ impl Splitting {
         if damped {
             self.p_boundary = self.dissipated_power(tau);
         }
+    }
+
+    /// One stage's pass over the stored pair with the forces in `f_old`:
+    /// the pass's energy sum (its other sums are left in `acc_*`).
+    fn pass(&mut self, stage: usize) -> f64 {
+        match (self.phi.len() == 1, self.damped()) {
+            (true, false) => self.pass_single(stage),
+            (true, true) => self.pass_single_damped(stage),
+            (false, false) => self.pass_multi::<false>(stage),
+            (false, true) => self.pass_multi::<true>(stage),
+        }
+    }
+
+    /// Start the stored pair at the scheme's own equilibrium under the
+    /// constant contact forces `forces`, and return the contact
+    /// displacements there. A composition of exact rotations and kicks
+    /// holds a mode still not at f/(M w^2) but at that times a factor of
+    /// its stages (x cot x, x = w h/2, for Strang), so started from the
+    /// continuous static solution every mode would ring at O((w h)^2).
+    /// Each mode's step is an affine map of its own pair, x -> A x + b f:
+    /// three probe steps through the real passes give A and b, and the
+    /// fixed point x = (I - A)^-1 b f follows mode by mode (a mode whose
+    /// map has no fixed point, w h at a multiple of 2 pi, keeps
+    /// `fallback`, the continuous one).
+    pub fn settle_static(&mut self, forces: &[f64], fallback: &ModalState) -> Vec<f64> {
+        let n = fallback.q.len();
+        let step = |me: &mut Self, q: f64, v: f64, f: &[f64]| {
+            me.q.fill(q);
+            me.v.fill(v);
+            me.f_old.copy_from_slice(f);
+            for stage in 0..me.stages.len() {
+                me.pass(stage);
+            }
+            (me.q[..n].to_vec(), me.v[..n].to_vec())
+        };
+        let zero = vec![0.0; forces.len()];
+        let (bq, bv) = step(self, 0.0, 0.0, forces);
+        let (a11, a21) = step(self, 1.0, 0.0, &zero);
+        let (a12, a22) = step(self, 0.0, 1.0, &zero);
+        self.q.fill(0.0);
+        self.v.fill(0.0);
+        for k in 0..n {
+            let det = (1.0 - a11[k]) * (1.0 - a22[k]) - a12[k] * a21[k];
+            let q = ((1.0 - a22[k]) * bq[k] + a12[k] * bv[k]) / det;
+            let v = (a21[k] * bq[k] + (1.0 - a11[k]) * bv[k]) / det;
+            if q.is_finite() && v.is_finite() && det.abs() > 1e-12 {
+                self.q[k] = q;
+                self.v[k] = v;
+            } else {
+                self.q[k] = fallback.q[k];
+                self.v[k] = 0.0;
+            }
+        }
+        self.f_old.copy_from_slice(forces);
+        self.phi
+            .iter()
+            .map(|p| p.iter().zip(&self.q).map(|(p, q)| p * q).sum())
+            .collect()
     }
 
     /// sum gamma M v^2 at the stage's end, v = v~ + (tau/2M) f: in closed
