@@ -69,6 +69,35 @@ fn scenes() -> Vec<String> {
         // the graded mesh's per-contact state goes into the checkpoint too
         edit(&small, &[("solver", "method", "\"graded4\"")]),
         edit(&on_wall(&small), &[("solver", "method", "\"graded6\"")]),
+        // the energy balance's sums (dissipated, drive work) and a damped
+        // boundary's pair go into the checkpoint too
+        edit(
+            &small,
+            &[
+                ("chains", "restitution", "0.9\nrestitution_speed = 1.0"),
+                ("boundary", "damping_ratio", "0.02"),
+            ],
+        ),
+        edit(
+            &small,
+            &[
+                ("chains", "restitution", "0.9\nrestitution_speed = 1.0"),
+                ("boundary", "rayleigh", "[0.01, 0.001]"),
+                ("solver", "method", "\"splitting\""),
+            ],
+        ),
+        // a precompressed membrane, driven by a pulse
+        edit(
+            &small,
+            &[
+                (
+                    "chains",
+                    "velocity",
+                    "0.0\nprecompression = 0.05\npulse = { amplitude = 0.5, duration = 2.0 }",
+                ),
+                ("solver", "method", "\"splitting\""),
+            ],
+        ),
     ]
 }
 
@@ -133,9 +162,14 @@ fn a_resumed_run_equals_the_uninterrupted_one() {
         for (table, col) in [
             ("energy", "total"),
             ("energy", "boundary"),
+            ("energy", "dissipated"),
+            ("energy", "work"),
             ("granules", "u"),
         ] {
             let mut before = joined(&first.chunks, table, col);
+            if before.is_empty() && joined(&full.chunks, table, col).is_empty() {
+                continue; // a column only balanced runs keep
+            }
             let rows = cp.rows.iter().find(|(n, _)| n == table).unwrap().1 as usize;
             assert!(before.len() >= rows);
             before.truncate(rows);
@@ -151,6 +185,7 @@ fn a_resumed_run_equals_the_uninterrupted_one() {
             "energy_error",
             "flux_error",
             "steps",
+            "e_dissipated_end",
         ] {
             assert_eq!(whole.stats[k], resumed.stats[k], "{k}");
         }
