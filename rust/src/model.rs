@@ -524,6 +524,15 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     };
 
     let mut warnings = warnings_pre;
+    if let Some(key) = scene.boundary.flexible().and_then(|f| {
+        (f.representation() == crate::scene::Representation::Response)
+            .then(|| f.damping_key())
+            .flatten()
+    }) {
+        warnings.push(format!(
+            "{key} on a response boundary: the energy table's boundary column and transmitted_fraction hold the energy the boundary absorbed (stored plus dissipated in it); a response keeps no modal state to tell them apart (docs/model.md, Boundary dissipation)"
+        ));
+    }
     // explicit counts below what the scene's preset would keep: the
     // truncation error is then larger than the preset's measured one
     if let Some(f) = scene.boundary.flexible().filter(|f| f.uses_modes()) {

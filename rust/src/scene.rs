@@ -706,10 +706,10 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
         ));
     }
     if let Some(key) = b.damping_key() {
-        if response {
+        if b.kernel() == Some(KernelSource::Exact) {
             return Err(SceneError::new(
                 key,
-                "boundary damping is built for the modal representation only: the response kernels (exact or summed from modes) are undamped; use boundary.representation = \"modes\" (docs/model.md, Boundary dissipation)",
+                "the exact response kernels are undamped: a damped response boundary takes boundary.kernel = \"modes\" (the damped modes' exact responses), or use boundary.representation = \"modes\" (docs/model.md, Boundary dissipation)",
             ));
         }
     }
@@ -1233,6 +1233,16 @@ fn validate_output(o: &OutputSpec, b: &BoundarySpec) -> Result<(), SceneError> {
         return Err(SceneError::new(
             "output.field",
             "an unbounded boundary has no modes to build field snapshots from: give boundary.size instead of unbounded = true, or set output.field = false",
+        ));
+    }
+    if o.field
+        && b.flexible().is_some_and(|f| {
+            f.damping_key().is_some() && f.representation() == Representation::Response
+        })
+    {
+        return Err(SceneError::new(
+            "output.field",
+            "a damped response boundary records no field (its snapshot modes are undamped): use boundary.representation = \"modes\" for field snapshots, or set output.field = false",
         ));
     }
     if o.field && b.flexible().is_none() {

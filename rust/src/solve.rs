@@ -208,11 +208,11 @@ fn balance_powers(model: &Model, s: &State) -> [f64; 3] {
 /// Chains', interfaces' and boundary's energies above the static state of
 /// a precompressed scene. The conserved energy is then H = E - sum_c F0_c
 /// u_0c (the static force as a potential), and H - H(t = 0) = E_in. Its
-/// linear part is shared out along the load path - each contact takes
-/// -F0 times its overlap's change, the boundary -F0 times its deflection's
-/// - so that every part is its own energy's excess over the static one
-/// minus the static force's work through it: zero at rest, and of second
-/// order in the departure from equilibrium (the static force's work on the
+/// linear part is shared out along the load path (each contact takes -F0
+/// times its overlap's change, the boundary -F0 times its deflection's),
+/// so that every part is its own energy's excess over the static one minus
+/// the static force's work through it: zero at rest, and of second order
+/// in the departure from equilibrium (the static force's work on the
 /// boundary is not transmitted energy).
 fn dynamic_partition(model: &Model, s: &State, book: &Bookkeeping) -> (f64, f64, f64) {
     let (mut chains, mut iface, mut boundary) = (0.0, 0.0, s.e_boundary - book.eb0);

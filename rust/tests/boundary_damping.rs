@@ -251,8 +251,12 @@ fn boundary_damping_is_refused_where_it_does_not_apply() {
             .expect_err(key);
         assert_eq!(err.key, want, "{key} = {value}: {err}");
     }
-    // the response representation has no damped kernel yet
-    for kernel in ["exact", "modes"] {
+    // the exact kernels are undamped; a damped kernel summed from modes
+    // records no field (its snapshot modes would be undamped)
+    for (kernel, field, want) in [
+        ("exact", "false", "boundary.foundation_damping"),
+        ("modes", "true", "output.field"),
+    ] {
         let toml = edit(
             &base,
             &[
@@ -260,12 +264,65 @@ fn boundary_damping_is_refused_where_it_does_not_apply() {
                 ("boundary", "kernel", &format!("\"{kernel}\"")),
                 ("boundary", "foundation_damping", "0.1"),
                 ("solver", "method", "\"iterative\""),
+                ("output", "field", field),
             ],
         );
         let err = granrs::Scene::from_toml_str(&toml)
             .and_then(|s| granrs::compile(&s).map(|_| ()))
             .expect_err(kernel);
-        assert_eq!(err.key, "boundary.foundation_damping", "{kernel}: {err}");
+        assert_eq!(err.key, want, "{kernel}: {err}");
+    }
+}
+
+/// A damped response boundary (kernel = "modes") against the damped modal
+/// run of the same modes: the kernel holds the exact damped modal
+/// responses the iterative scheme steps with, so the contact forces agree
+/// to the convolution's rounding; its boundary column is the energy the
+/// boundary absorbed, i.e. the modal run's stored energy plus what its
+/// boundary dissipated (the latter a trapezoid sum, O(dt^2)).
+#[test]
+fn a_damped_response_kernel_repeats_the_damped_modal_run() {
+    for damping in [
+        "damping_ratio = 0.05",
+        "rayleigh = [0.01, 0.5]\nfoundation_damping = 0.02",
+    ] {
+        let modal = damped_membrane(damping, "iterative", 0.01, "");
+        let response = edit(
+            &modal,
+            &[
+                ("boundary", "representation", "\"response\""),
+                ("boundary", "kernel", "\"modes\""),
+                ("output", "interface", "true"),
+                ("output", "every", "1"),
+            ],
+        );
+        let modal = edit(
+            &modal,
+            &[("output", "interface", "true"), ("output", "every", "1")],
+        );
+        let (a, b) = (run(&modal), run(&response));
+        let (fa, fb) = (col(&a, "interface", "force"), col(&b, "interface", "force"));
+        let top = fa.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let df = fa
+            .iter()
+            .zip(fb)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+            / top;
+        let absorbed = (a.stat("e_boundary_end") + a.stat("e_dissipated_end")) / a.stat("e_in");
+        let tb = b.stat("transmitted_fraction");
+        println!(
+            "{damping}: max |F_response - F_modal| / max F = {df:.1e}; transmitted (absorbed) {tb:.7} vs modal stored + dissipated {absorbed:.7}, stored alone {:.7}",
+            a.stat("transmitted_fraction")
+        );
+        assert!(df < 1e-9, "{df:e}");
+        assert!((tb - absorbed).abs() < 1e-4, "{tb} vs {absorbed}");
+        assert!(a.stat("e_dissipated_end") > 0.01 * a.stat("e_in"));
+        assert_eq!(b.stat("e_dissipated_end"), 0.0, "the chains are elastic");
+        let warned = b.stats["warnings"].as_array().unwrap();
+        assert!(warned
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("absorbed")));
     }
 }
 

@@ -924,6 +924,9 @@ fn mode_coefficients(w: f64, mass: f64, dt: f64) -> ModeCoefficients {
 /// advance by rotation from a directly evaluated start, so rounding grows
 /// with the block length (64), not with m.
 pub fn modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
+    if !set.gamma.is_empty() {
+        return damped_modal_kernel(set, dt, steps);
+    }
     let nc = set.phi.len();
     let n = set.len();
     let pairs: Vec<(usize, usize)> = (0..nc).flat_map(|i| (i..nc).map(move |j| (i, j))).collect();
@@ -988,6 +991,219 @@ pub fn modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
                     }
                     for l in from_q..bl {
                         out[base + 2 * bl + l] += aq * sq[l];
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    let mut kernel = FohKernel::empty(nc, steps, dt);
+    for (p, &(i, j)) in pairs.iter().enumerate() {
+        let mut h = Vec::with_capacity(len);
+        let mut g = Vec::with_capacity(len);
+        let mut q = Vec::with_capacity(len);
+        for (b, part) in parts.iter().enumerate() {
+            let bl = BLOCK.min(len - b * BLOCK);
+            let base = p * 3 * bl;
+            h.extend_from_slice(&part[base..base + bl]);
+            g.extend_from_slice(&part[base + bl..base + 2 * bl]);
+            q.extend_from_slice(&part[base + 2 * bl..base + 3 * bl]);
+        }
+        kernel.set_pair(i, j, h, g, q);
+    }
+    kernel.images = n;
+    kernel.error_estimate = 0.0;
+    kernel
+}
+
+/// One damped mode's FOH sequences, from its exact step (`damped_step`,
+/// every zeta) rather than from a closed form in m: a unit hat force at
+/// t = 0 is the half step from rest with f = 0 -> 1, then the half step
+/// f = 1 -> 0; after it the mode rings freely, (q, v)_m = A^(m-1) (q, v)_1.
+/// H_m, G_m are q, v at step m; Q_m its integral over step m
+/// (`step_integrals`).
+struct DampedMode {
+    /// free flow [[cq, s], [-ws, cv]]
+    a: [[f64; 2]; 2],
+    /// the state after steps 0 and 1, and their integrals Q_0, Q_1
+    y0: [f64; 2],
+    y1: [f64; 2],
+    q0: f64,
+    q1: f64,
+    /// integral over a free step: iq q + iv v of the state at its start
+    iq: f64,
+    iv: f64,
+}
+
+impl DampedMode {
+    fn new(w: f64, gamma: f64, mass: f64, dt: f64) -> DampedMode {
+        let d = crate::scheme::damped::damped_step(w, gamma, mass, dt);
+        let f = d.free;
+        let a = [[f.cq, f.s], [-f.ws, f.cv]];
+        let (iq, iv, c0, c1) = step_integrals(w, gamma, mass, dt, &d);
+        let y0 = [d.a1, d.b1];
+        let y1 = [
+            a[0][0] * y0[0] + a[0][1] * y0[1] + d.a0,
+            a[1][0] * y0[0] + a[1][1] * y0[1] + d.b0,
+        ];
+        DampedMode {
+            a,
+            y0,
+            y1,
+            q0: c1,
+            q1: iq * y0[0] + iv * y0[1] + c0,
+            iq,
+            iv,
+        }
+    }
+
+    /// The state at step m >= 1: A^(m-1) y1 by squaring, so a block of
+    /// steps can start anywhere with rounding that grows like log m.
+    fn state_at(&self, m: usize) -> [f64; 2] {
+        let mul = |x: [[f64; 2]; 2], y: [[f64; 2]; 2]| {
+            [
+                [
+                    x[0][0] * y[0][0] + x[0][1] * y[1][0],
+                    x[0][0] * y[0][1] + x[0][1] * y[1][1],
+                ],
+                [
+                    x[1][0] * y[0][0] + x[1][1] * y[1][0],
+                    x[1][0] * y[0][1] + x[1][1] * y[1][1],
+                ],
+            ]
+        };
+        let (mut p, mut base, mut k) = ([[1.0, 0.0], [0.0, 1.0]], self.a, m - 1);
+        while k > 0 {
+            if k & 1 == 1 {
+                p = mul(p, base);
+            }
+            base = mul(base, base);
+            k >>= 1;
+        }
+        let y = self.y1;
+        [
+            p[0][0] * y[0] + p[0][1] * y[1],
+            p[1][0] * y[0] + p[1][1] * y[1],
+        ]
+    }
+}
+
+/// The integral of q over one exact damped step, linear in the state at
+/// its start and the force's ends: int q = iq q0 + iv v0 + c0 f0 + c1 f1.
+/// For small w h (1 + 2 zeta), as in `damped_step`, from the phi-function
+/// series (int_0^h y = h phi1(hA) y0 + h^2 phi2(hA) b f0 + h^2 phi3(hA) b
+/// (f1 - f0)); else from the mode's equation integrated over the step,
+/// w^2 int q = int f / M - (v1 - v0) - gamma (q1 - q0), whose cancellation
+/// (~ eps / (w h)^2) is then harmless.
+fn step_integrals(
+    w: f64,
+    gamma: f64,
+    mass: f64,
+    h: f64,
+    d: &crate::scheme::damped::DampedStep,
+) -> (f64, f64, f64, f64) {
+    let zeta = 0.5 * gamma / w;
+    if w * h * (1.0 + 2.0 * zeta) < 0.5 {
+        // the q rows of sum_k (hA)^k u / (k + j)! for u = e_q, e_v, b
+        let series = |mut u: [f64; 2], j: u32| {
+            let mut fact: f64 = (1..=j).map(f64::from).product();
+            let mut sum = 0.0;
+            for k in 0..40u32 {
+                sum += u[0] / fact;
+                u = [h * u[1], -w * w * h * u[0] - gamma * h * u[1]];
+                fact *= f64::from(k + j + 1);
+            }
+            sum
+        };
+        let b = [0.0, 1.0 / mass];
+        let (p2, p3) = (series(b, 2), series(b, 3));
+        (
+            h * series([1.0, 0.0], 1),
+            h * series([0.0, 1.0], 1),
+            h * h * (p2 - p3),
+            h * h * p3,
+        )
+    } else {
+        let f = &d.free;
+        let w2 = w * w;
+        let half = 0.5 * h / mass;
+        (
+            (f.ws - gamma * (f.cq - 1.0)) / w2,
+            (1.0 - f.cv - gamma * f.s) / w2,
+            (half - d.b0 - gamma * d.a0) / w2,
+            (half - d.b1 - gamma * d.a1) / w2,
+        )
+    }
+}
+
+/// `modal_kernel` for a damped mode set (`ModalSet::gamma`): the same
+/// sequences, each mode's from its exact damped step, so a convolution
+/// with them repeats a damped modal run of the iterative scheme up to
+/// rounding. In parallel over blocks of steps, each block's modes started
+/// by `DampedMode::state_at`.
+fn damped_modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
+    let nc = set.phi.len();
+    let n = set.len();
+    let pairs: Vec<(usize, usize)> = (0..nc).flat_map(|i| (i..nc).map(move |j| (i, j))).collect();
+    let np = pairs.len();
+    let modes: Vec<DampedMode> = (0..n)
+        .map(|k| DampedMode::new(set.omega[k], set.gamma[k], set.mass[k], dt))
+        .collect();
+    let weights: Vec<f64> = (0..n)
+        .flat_map(|k| {
+            pairs
+                .iter()
+                .map(move |&(i, j)| set.phi[i][k] * set.phi[j][k])
+        })
+        .collect();
+    const BLOCK: usize = 256;
+    let len = steps + 1;
+    let blocks: Vec<usize> = (0..len.div_ceil(BLOCK)).collect();
+    let parts: Vec<Vec<f64>> = blocks
+        .par_iter()
+        .map(|&b| {
+            let m0 = b * BLOCK;
+            let bl = BLOCK.min(len - m0);
+            let mut out = vec![0.0; np * 3 * bl];
+            let (mut hq, mut gv, mut qi) = (vec![0.0; bl], vec![0.0; bl], vec![0.0; bl]);
+            for (k, md) in modes.iter().enumerate() {
+                let w = &weights[k * np..(k + 1) * np];
+                if w.iter().all(|&x| x == 0.0) {
+                    continue;
+                }
+                let start = if m0 == 0 {
+                    (hq[0], gv[0], qi[0]) = (md.y0[0], md.y0[1], md.q0);
+                    1
+                } else {
+                    0
+                };
+                // the state one step before the block's first free step
+                // (blocks after the first start at m0 >= BLOCK > 1)
+                let mut y = if m0 == 0 { md.y0 } else { md.state_at(m0 - 1) };
+                for l in start..bl {
+                    let m = m0 + l;
+                    if m == 1 {
+                        y = md.y1;
+                        qi[l] = md.q1;
+                    } else {
+                        qi[l] = md.iq * y[0] + md.iv * y[1];
+                        y = [
+                            md.a[0][0] * y[0] + md.a[0][1] * y[1],
+                            md.a[1][0] * y[0] + md.a[1][1] * y[1],
+                        ];
+                    }
+                    hq[l] = y[0];
+                    gv[l] = y[1];
+                }
+                for (p, &wgt) in w.iter().enumerate() {
+                    if wgt == 0.0 {
+                        continue;
+                    }
+                    let base = p * 3 * bl;
+                    for l in 0..bl {
+                        out[base + l] += wgt * hq[l];
+                        out[base + bl + l] += wgt * gv[l];
+                        out[base + 2 * bl + l] += wgt * qi[l];
                     }
                 }
             }
@@ -1346,6 +1562,195 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn damped_mode_coefficients_are_the_duhamel_integrals() {
+        // One damped mode, h = e^(-sigma t) sin(w_d t)/(M w_d) (or sinh of
+        // the real root gap when overdamped): H, G, Q against Gauss
+        // integration of the hat (resp. quadratic B-spline) times h or h',
+        // over under-, near-critically and overdamped modes, on both sides
+        // of the series/closed-form switch of `step_integrals`
+        // (w dt (1 + 2 zeta) = 0.5), and far into the run, where blocks
+        // start from `state_at`.
+        let g = Gauss::new(30);
+        let ms = [0usize, 1, 2, 3, 17, 255, 256, 257, 700];
+        for (w, mass, dt, zeta) in [
+            (3.7, 0.8, 0.3, 0.05),
+            (3.7, 0.8, 0.3, 0.999),
+            (3.7, 0.8, 0.3, 3.0),
+            (0.05, 2.0, 0.01, 0.2),
+            (40.0, 0.5, 0.01, 0.6),
+            (40.0, 0.5, 0.0105, 0.6),
+            (1.0, 1.0, 0.02, 1.0),
+        ] {
+            let gamma = 2.0 * zeta * w;
+            let set = ModalSet {
+                omega: vec![w],
+                mass: vec![mass],
+                phi: vec![vec![1.0]],
+                index: vec![[1, 0]],
+                considered: 1,
+                lengths: vec![1.0],
+                max_index: [1, 0],
+                wave_speed: None,
+                foundation_frequency: 0.0,
+                merged: 0,
+                gamma: vec![gamma],
+            };
+            let k = modal_kernel(&set, dt, 701);
+            let sigma = 0.5 * gamma;
+            // h and h' from the exact free flow at t (q(0) = 0, v(0) = 1/M)
+            let flow = |t: f64| crate::scheme::damped::free_flow(w, gamma, t);
+            let h = |t: f64| if t > 0.0 { flow(t).s / mass } else { 0.0 };
+            let hp = |t: f64| if t > 0.0 { flow(t).cv / mass } else { 0.0 };
+            let on = |lo: f64, hi: f64, f: &dyn Fn(f64) -> f64| -> f64 {
+                let steps = ((hi - lo) / dt).round() as usize;
+                let n = 12;
+                let mut s = 0.0;
+                for k in 0..steps {
+                    let a = lo + k as f64 * dt;
+                    for i in 0..n {
+                        let (x0, x1) = (
+                            a + dt * i as f64 / n as f64,
+                            a + dt * (i + 1) as f64 / n as f64,
+                        );
+                        s += g.integrate(x0, x1, f);
+                    }
+                }
+                s
+            };
+            let b2 = |y: f64| -> f64 {
+                let a = y.abs();
+                if a <= 0.5 {
+                    0.75 - a * a
+                } else if a <= 1.5 {
+                    0.5 * (1.5 - a).powi(2)
+                } else {
+                    0.0
+                }
+            };
+            let scale = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let (sh, sg, sq) = (scale(&k.h[0]), scale(&k.g[0]), scale(&k.q[0]));
+            for &m in &ms {
+                let tm = m as f64 * dt;
+                let lo = if m == 0 { 0.0 } else { tm - dt };
+                let hat = |t: f64| 1.0 - (t - tm).abs() / dt;
+                let eh = on(lo, tm + dt, &|t| hat(t) * h(t));
+                let eg = on(lo, tm + dt, &|t| hat(t) * hp(t));
+                let eq = on(0.0f64.max(tm - 2.0 * dt), tm + dt, &|t| {
+                    dt * b2(t / dt - m as f64 + 0.5) * h(t)
+                });
+                let tol = 1e-12 * (1.0 + sigma * tm + w * tm).min(1e3);
+                for (name, got, want, top) in [
+                    ("H", k.h[0][m], eh, sh),
+                    ("G", k.g[0][m], eg, sg),
+                    ("Q", k.q[0][m], eq, sq),
+                ] {
+                    assert!(
+                        (got - want).abs() < tol * top,
+                        "w {w} zeta {zeta} dt {dt}: {name}_{m} {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn damped_modal_kernel_repeats_the_damped_iterative_run() {
+        // The iterative scheme steps every damped mode exactly under the
+        // piecewise-linear force (`scheme::damped`); the damped kernel holds
+        // the same integrals, so the contact displacement and velocity of
+        // that run follow from its forces by convolution, to rounding. The
+        // exact work of the force is the boundary's stored energy plus what
+        // it dissipated: the run's trapezoid sum of the dissipated power
+        // matches it to that sum's own O(dt^2) error. Rayleigh damping
+        // makes the low modes light (zeta ~ 0.1) and the highest
+        // overdamped (zeta up to ~1.5).
+        let toml = r#"
+units = "scaled"
+t_end = 20.0
+[boundary]
+kind = "membrane"
+size = [40.0, 30.0]
+density = 0.1
+tension = 0.1
+foundation = 0.001
+modes = [24, 20]
+load = "disk"
+patch_radius = 2.0
+rayleigh = [0.02, 1.0]
+[[chains]]
+kind = "dimer"
+granules = 6
+mass_ratio = 0.5
+at = [13.0, 14.0]
+velocity = 1.0
+[[chains]]
+kind = "homogeneous"
+granules = 4
+at = [25.0, 17.0]
+velocity = 0.7
+[solver]
+method = "iterative"
+dt = 0.02
+iteration_tolerance = 1e-14
+[output]
+every = 1
+energy = true
+interface = true
+granules = false
+"#;
+        let scene = crate::Scene::from_toml_str(toml).unwrap();
+        let (model, solver) = crate::compile(&scene).unwrap();
+        let crate::model::BoundaryModel::Modal(set) = &model.boundary else {
+            panic!("modal boundary expected")
+        };
+        let zeta_max = (0..set.len())
+            .map(|k| set.gamma[k] / (2.0 * set.omega[k]))
+            .fold(0.0, f64::max);
+        assert!(zeta_max > 1.0, "{zeta_max}");
+        let out = crate::run(&model, &solver, &mut crate::Silent).unwrap();
+        let iface = out.table("interface").unwrap();
+        let (force, wc, wv) = (
+            iface.f64("force").unwrap(),
+            iface.f64("w_contact").unwrap(),
+            iface.f64("w_velocity").unwrap(),
+        );
+        let energy = out.table("energy").unwrap();
+        let (eb, diss) = (
+            energy.f64("boundary").unwrap(),
+            energy.f64("dissipated").unwrap(),
+        );
+        let nc = 2;
+        let steps = solver.steps as usize;
+        let pick =
+            |col: &[f64], c: usize| -> Vec<f64> { (0..=steps).map(|n| col[n * nc + c]).collect() };
+        let f: Vec<Vec<f64>> = (0..nc).map(|c| pick(force, c)).collect();
+        let k = modal_kernel(set, solver.dt, steps);
+        let (w, wd, work) = convolve(&k, &f);
+        for c in 0..nc {
+            let (rw, rv) = (pick(wc, c), pick(wv, c));
+            let sw = rw.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let sv = rv.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let dw = (0..=steps)
+                .map(|n| (w[c][n] - rw[n]).abs())
+                .fold(0.0, f64::max)
+                / sw;
+            let dv = (0..=steps)
+                .map(|n| (wd[c][n] - rv[n]).abs())
+                .fold(0.0, f64::max)
+                / sv;
+            println!("damped, chain {c}: max |w - w_run| / max|w| = {dw:.1e}, velocity {dv:.1e}");
+            assert!(dw < 1e-13 && dv < 1e-13, "chain {c}: {dw:e} {dv:e}");
+        }
+        let se = work.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let de = (0..=steps)
+            .map(|n| (work[n] - eb[n] - diss[n]).abs())
+            .fold(0.0, f64::max)
+            / se;
+        println!("exact work vs stored + dissipated (trapezoid): {de:.1e}, zeta_max {zeta_max:.2}");
+        assert!(de < 1e-3 && diss[steps] > 0.05 * se, "{de:e}");
     }
 
     /// w_i(t_n), w'_i(t_n), the exact work, from the kernel and a force history
