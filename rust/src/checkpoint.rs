@@ -37,6 +37,9 @@ pub struct Bookkeeping {
     /// state (`solve::dynamic_partition`).
     #[serde(default)]
     pub w0: Vec<f64>,
+    /// The damped boundary's dissipated power at the last step.
+    #[serde(default)]
+    pub p_boundary: f64,
 }
 
 /// The stepper's part: a fixed-step scheme's stored pair and time count, or
@@ -73,6 +76,9 @@ struct Header {
     /// The state's balance integrals: dissipated, work, work_dynamic, p_diss.
     #[serde(default)]
     balance: [f64; 4],
+    /// The boundary's share: dissipated, p_diss (a damped modal boundary).
+    #[serde(default)]
+    boundary_balance: [f64; 2],
     book: Bookkeeping,
     rows: Vec<(String, u64)>,
     stepper: StepperHeader,
@@ -209,6 +215,7 @@ impl Checkpoint {
             t: s.t,
             e_boundary: s.e_boundary,
             balance: [s.dissipated, s.work, s.work_dynamic, s.p_diss],
+            boundary_balance: [s.dissipated_boundary, s.p_diss_boundary],
             book: book.clone(),
             rows: rows.clone(),
             stepper: stepper_header,
@@ -305,6 +312,7 @@ impl Checkpoint {
         s.t = self.header.t;
         s.e_boundary = self.header.e_boundary;
         [s.dissipated, s.work, s.work_dynamic, s.p_diss] = self.header.balance;
+        [s.dissipated_boundary, s.p_diss_boundary] = self.header.boundary_balance;
         let (q, v) = (&self.arrays[10], &self.arrays[11]);
         match (stepper, &self.header.stepper) {
             (Stepper::Fixed(sc), StepperHeader::Fixed { t0, n, stats }) => {

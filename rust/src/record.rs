@@ -176,6 +176,9 @@ impl Recorder {
             if model.dissipates() {
                 cols.push(("dissipated".to_string(), Kind::F, e));
             }
+            if model.boundary_damped() {
+                cols.push(("dissipated_boundary".to_string(), Kind::F, e));
+            }
             if model.drives.is_some() {
                 cols.push(("work".to_string(), Kind::F, e));
             }
@@ -331,6 +334,10 @@ impl Recorder {
             let mut i = if nc > 1 { 6 + 3 * nc } else { 6 };
             if model.dissipates() {
                 tab.push(i, s.dissipated);
+                i += 1;
+            }
+            if model.boundary_damped() {
+                tab.push(i, s.dissipated_boundary);
                 i += 1;
             }
             if model.drives.is_some() {

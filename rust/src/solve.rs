@@ -159,6 +159,7 @@ pub fn run(
         wall_seconds: 0.0,
         p_balance: balance_powers(model, &s),
         w0: s.w_c.clone(),
+        p_boundary: s.p_diss_boundary,
     };
     let mut rec = Recorder::new(model, solver, observer.stream_rows());
     rec.record(model, &s);
@@ -301,7 +302,9 @@ fn advance(
             s.work += 0.5 * h * (book.p_balance[0] + p[0]);
             s.work_dynamic += 0.5 * h * (book.p_balance[1] + p[1]);
             s.dissipated += 0.5 * h * (book.p_balance[2] + p[2]);
+            s.dissipated_boundary += 0.5 * h * (book.p_boundary + s.p_diss_boundary);
             book.p_balance = p;
+            book.p_boundary = s.p_diss_boundary;
         }
         let dev = balance_deviation(&s, e, book.e0, balance);
         book.dev_max = book.dev_max.max(dev);
@@ -468,6 +471,9 @@ fn summarize(
         num(balance_deviation(s, s.total_energy(), e0, balance) / e_norm),
     );
     put("e_dissipated_end", num(s.dissipated * eu));
+    if model.boundary_damped() {
+        put("e_dissipated_boundary_end", num(s.dissipated_boundary * eu));
+    }
     if balance {
         put("work_drive", num(s.work * eu));
         put("work_dynamic", num(s.work_dynamic * eu));

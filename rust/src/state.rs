@@ -33,6 +33,10 @@ pub struct State {
     /// time-dependent part alone). Kept by the run (`solve`).
     pub p_diss: f64,
     pub dissipated: f64,
+    /// The damped boundary's share of `p_diss` and `dissipated` (0 for an
+    /// undamped or a response boundary).
+    pub p_diss_boundary: f64,
+    pub dissipated_boundary: f64,
     pub work: f64,
     pub work_dynamic: f64,
 }
@@ -76,6 +80,8 @@ impl State {
             e_boundary: 0.0,
             p_diss: 0.0,
             dissipated: 0.0,
+            p_diss_boundary: 0.0,
+            dissipated_boundary: 0.0,
             work: 0.0,
             work_dynamic: 0.0,
         }

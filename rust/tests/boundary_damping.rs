@@ -158,6 +158,17 @@ fn energy_balance_holds_with_boundary_damping() {
                     .map(|(t, d)| (t + d - e_in).abs() / e_in)
                     .fold(0.0, f64::max);
                 assert!(worst <= out.stat("energy_error") * (1.0 + 1e-9));
+                // the boundary's share: all of it with elastic contacts, a
+                // part (still most: the chain keeps few contacts) with
+                // damped ones
+                let db = out.stat("e_dissipated_boundary_end");
+                let col_db = *col(&out, "energy", "dissipated_boundary").last().unwrap();
+                assert_eq!(db, col_db);
+                if contact.is_empty() {
+                    assert_eq!(db, d, "{name}");
+                } else {
+                    assert!(db > 0.0 && db < d, "{name}: {db} of {d}");
+                }
                 println!(
                     "{name} dt {dt}: dissipated {:.4} of E_in, energy_error {:.3e}, at the end {:.3e}",
                     d / e_in,
@@ -309,7 +320,17 @@ fn a_damped_response_kernel_repeats_the_damped_modal_run() {
             .map(|(x, y)| (x - y).abs())
             .fold(0.0, f64::max)
             / top;
-        let absorbed = (a.stat("e_boundary_end") + a.stat("e_dissipated_end")) / a.stat("e_in");
+        // elastic chains: all of the modal run's loss is the boundary's
+        assert_eq!(
+            a.stat("e_dissipated_boundary_end"),
+            a.stat("e_dissipated_end")
+        );
+        assert!(
+            b.stat("e_dissipated_boundary_end").is_nan(),
+            "a response cannot split it"
+        );
+        let absorbed =
+            (a.stat("e_boundary_end") + a.stat("e_dissipated_boundary_end")) / a.stat("e_in");
         let tb = b.stat("transmitted_fraction");
         println!(
             "{damping}: max |F_response - F_modal| / max F = {df:.1e}; transmitted (absorbed) {tb:.7} vs modal stored + dissipated {absorbed:.7}, stored alone {:.7}",

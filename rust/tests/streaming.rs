@@ -163,6 +163,7 @@ fn a_resumed_run_equals_the_uninterrupted_one() {
             ("energy", "total"),
             ("energy", "boundary"),
             ("energy", "dissipated"),
+            ("energy", "dissipated_boundary"),
             ("energy", "work"),
             ("granules", "u"),
         ] {

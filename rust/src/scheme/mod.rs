@@ -308,6 +308,7 @@ impl Scheme {
             d.finish(model, s);
         }
         if let Some(p) = self.boundary_power() {
+            s.p_diss_boundary = p;
             // the contacts' power (set just above) plus the boundary's
             s.p_diss = if self.damping.is_some() {
                 s.p_diss + p
