@@ -225,6 +225,17 @@ def test_parse_set() -> None:
     assert cli.parse_set("a=7") == ("a", [7])
     assert cli.parse_set("a='x,y:z',\"w\"") == ("a", ["x,y:z", "w"])
     assert cli.parse_assignment("boundary.kind=wall") == ("boundary.kind", "wall")
+    # list-valued keys take bracketed lists, one per value
+    assert cli.parse_assignment("boundary.modes=[64,64]") == ("boundary.modes", [64, 64])
+    assert cli.parse_set("boundary.modes=[64,64],[128, 128]") == ("boundary.modes", [[64, 64], [128, 128]])
+    assert cli.parse_assignment("chains.0.force_table=[[0,1],[0.5,0]]") == (
+        "chains.0.force_table",
+        [[0, 1], [0.5, 0]],
+    )
+    assert cli.parse_assignment("a=[]") == ("a", [])
+    for spec in ("k=[1,2", "k=1,2]", "k=[1,2]x"):
+        with pytest.raises(cli._Refused, match="k"):
+            cli.parse_set(spec)
     # a colon outside quotes is a range or a refusal, never a string
     for spec in ("k=0.3:1", "k=0.3:1:2:4", "k=1,0.3:1", "k=1:2:3,4", "k='open", "k=0:1:0", "k=0:1:10000000"):
         with pytest.raises(cli._Refused, match="k"):

@@ -87,8 +87,10 @@ def _load_scene(spec: str | None) -> Any:
 
 
 def _split_values(text: str) -> list[str]:
-    """Split ``a,b,'c,d'`` at the commas outside quotes."""
-    parts, current, quote = [], [], ""
+    """Split ``a,b,'c,d',[1,2]`` at the commas outside quotes and brackets."""
+    parts: list[str] = []
+    current: list[str] = []
+    quote, depth = "", 0
     for char in text:
         if quote:
             current.append(char)
@@ -97,21 +99,37 @@ def _split_values(text: str) -> list[str]:
         elif char in "'\"":
             quote = char
             current.append(char)
-        elif char == ",":
+        elif char == "[":
+            depth += 1
+            current.append(char)
+        elif char == "]":
+            if depth == 0:
+                raise ValueError(f"unmatched ']' in {text!r}")
+            depth -= 1
+            current.append(char)
+        elif char == "," and depth == 0:
             parts.append("".join(current))
             current = []
         else:
             current.append(char)
     if quote:
         raise ValueError(f"unclosed quote {quote} in {text!r}")
+    if depth:
+        raise ValueError(f"unclosed '[' in {text!r}")
     parts.append("".join(current))
     return parts
 
 
 def _parse_value(text: str) -> Any:
-    """One ``--set`` value: a bool, an int, a float, a quoted string, or a
-    bare word (a string such as ``membrane``)."""
+    """One ``--set`` value: a bool, an int, a float, a quoted string, a
+    bare word (a string such as ``membrane``), or a bracketed list of
+    these (``[64,64]``, ``[[0,1],[0.5,0]]``) for the keys that take one."""
     text = text.strip()
+    if text.startswith("["):
+        if not text.endswith("]"):
+            raise ValueError(f"{text!r}: a list is [a,b,...]")
+        inner = text[1:-1].strip()
+        return [_parse_value(part) for part in _split_values(inner)] if inner else []
     lowered = text.lower()
     if lowered in ("true", "false"):
         return lowered == "true"
@@ -136,8 +154,8 @@ def parse_set(spec: str) -> tuple[str, list[Any]]:
     * ``KEY=START:STOP:COUNT`` - COUNT floats from START to STOP, both ends
       included (``numpy.linspace``); a key that holds an integer takes the
       integral ones as ints;
-    * ``KEY=a,b,c`` - a list, each value an int, float, bool, quoted string
-      or bare word;
+    * ``KEY=a,b,c`` - a list, each value an int, float, bool, quoted string,
+      bare word or bracketed list (``boundary.modes=[64,64],[128,128]``);
     * ``KEY=v`` - one value.
 
     Anything else with a ``:`` (``k=0.3:1``) is refused, never read as a
@@ -174,7 +192,8 @@ def parse_assignment(spec: str) -> tuple[str, Any]:
     :func:`parse_set`."""
     key, values = parse_set(spec)
     rhs = spec.partition("=")[2].strip()
-    if len(values) != 1 or (rhs[:1] not in "'\"" and ("," in rhs or rhs.count(":") == 2)):
+    one_list = rhs.startswith("[") and len(values) == 1
+    if len(values) != 1 or (rhs[:1] not in "'\"[" and ("," in rhs or rhs.count(":") == 2)) and not one_list:
         raise _Refused(f"--set {key}: run takes one value (KEY=VALUE); lists and ranges are for granrs sweep")
     return key, values[0]
 
