@@ -53,6 +53,10 @@ pub struct ResponseBoundary {
     /// The modes a field snapshot is built from (only when the scene
     /// records the field).
     pub field_modes: Option<Box<ModalSet>>,
+    /// The exact kernel's uniform damping rate beta (w'' + 2 beta w' +
+    /// ...; 0 undamped): half the viscous foundation's c_f / rho plus
+    /// Rayleigh's alpha (`response::kernel::ExactOptions`).
+    pub damping: f64,
 }
 
 impl BoundaryModel {
@@ -512,11 +516,22 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                             Some(Box::new(set))
                         }
                     };
+                    // a kernel summed from modes carries their damping; the
+                    // exact one only a uniform rate (the scene refuses others)
+                    let damping = if modes.is_none() {
+                        0.5 * modal_damping(b, &[0.0], s.time)?
+                            .first()
+                            .copied()
+                            .unwrap_or(0.0)
+                    } else {
+                        0.0
+                    };
                     BoundaryModel::Response(ResponseBoundary {
                         medium,
                         geometry,
                         modes,
                         field_modes,
+                        damping,
                     })
                 }
             }

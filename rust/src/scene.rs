@@ -707,10 +707,31 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
     }
     if let Some(key) = b.damping_key() {
         if b.kernel() == Some(KernelSource::Exact) {
-            return Err(SceneError::new(
-                key,
-                "the exact response kernels are undamped: a damped response boundary takes boundary.kernel = \"modes\" (the damped modes' exact responses), or use boundary.representation = \"modes\" (docs/model.md, Boundary dissipation)",
-            ));
+            // the exact kernels take a uniform rate (e^(-beta t) times the
+            // undamped response at w0^2 - beta^2), not one per frequency
+            let per_frequency = if b.damping_ratio.is_some_and(|z| z > 0.0) {
+                Some("boundary.damping_ratio")
+            } else if b
+                .rayleigh
+                .as_deref()
+                .is_some_and(|r| r.get(1).is_some_and(|&x| x > 0.0))
+            {
+                Some("boundary.rayleigh")
+            } else {
+                None
+            };
+            if kind == BoundaryKind::Plate {
+                return Err(SceneError::new(
+                    key,
+                    "the exact plate kernel is undamped: a damped plate takes boundary.kernel = \"modes\" or boundary.representation = \"modes\" (docs/model.md, Boundary dissipation)",
+                ));
+            }
+            if let Some(key) = per_frequency {
+                return Err(SceneError::new(
+                    key,
+                    "damps each mode at a rate of its own frequency, which the exact kernel cannot (it takes a uniform rate: foundation_damping, rayleigh = [alpha, 0]): use boundary.kernel = \"modes\" (docs/model.md, Boundary dissipation)",
+                ));
+            }
         }
     }
     if b.is_unbounded() && !(response && b.kernel() == Some(KernelSource::Exact)) {

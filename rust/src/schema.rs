@@ -342,7 +342,7 @@ pub const KEYS: &[Key] = &[
         B,
         "damping_ratio",
         Ty::Float(NONNEGATIVE),
-        "modal damping ratio zeta of every mode, q'' + 2 zeta w q' + w^2 q = f/M; added to rayleigh and foundation_damping (docs/model.md, Boundary dissipation); the modal representation, or a response with kernel = \"modes\"",
+        "modal damping ratio zeta of every mode, q'' + 2 zeta w q' + w^2 q = f/M; added to rayleigh and foundation_damping (docs/model.md, Boundary dissipation); the modal representation, or a response with kernel = \"modes\" (the exact kernel takes a uniform rate only)",
     )
     .kinds(FLEXIBLE)
     .default("0 (undamped)"),
@@ -350,7 +350,7 @@ pub const KEYS: &[Key] = &[
         B,
         "rayleigh",
         Ty::Floats(NONNEGATIVE),
-        "[alpha, beta]: Rayleigh damping, zeta_n = alpha/(2 w_n) + beta w_n/2 (mass- and stiffness-proportional); the modal representation, or a response with kernel = \"modes\"",
+        "[alpha, beta]: Rayleigh damping, zeta_n = alpha/(2 w_n) + beta w_n/2 (mass- and stiffness-proportional); beta > 0 needs the modal representation or kernel = \"modes\" (alpha is a uniform rate, which the exact kernel takes)",
     )
     .kinds(FLEXIBLE)
     .unit("1/s, s")
@@ -359,7 +359,7 @@ pub const KEYS: &[Key] = &[
         B,
         "foundation_damping",
         Ty::Float(NONNEGATIVE),
-        "viscous Winkler foundation c_f (pressure per unit velocity): modal damping 2 zeta_n w_n = c_f / density; the modal representation, or a response with kernel = \"modes\"",
+        "viscous Winkler foundation c_f (pressure per unit velocity): modal damping 2 zeta_n w_n = c_f / density, a uniform rate (every representation and kernel but the exact plate kernel)",
     )
     .kinds(FLEXIBLE)
     .unit("N s/m^3 (string: N s/m^2)")

@@ -262,10 +262,11 @@ fn boundary_damping_is_refused_where_it_does_not_apply() {
             .expect_err(key);
         assert_eq!(err.key, want, "{key} = {value}: {err}");
     }
-    // the exact kernels are undamped; a damped kernel summed from modes
-    // records no field (its snapshot modes would be undamped)
+    // the exact kernels take no per-frequency damping; a damped kernel
+    // summed from modes records no field (its snapshot modes would be
+    // undamped)
     for (kernel, field, want) in [
-        ("exact", "false", "boundary.foundation_damping"),
+        ("exact", "false", "boundary.damping_ratio"),
         ("modes", "true", "output.field"),
     ] {
         let toml = edit(
@@ -273,7 +274,7 @@ fn boundary_damping_is_refused_where_it_does_not_apply() {
             &[
                 ("boundary", "representation", "\"response\""),
                 ("boundary", "kernel", &format!("\"{kernel}\"")),
-                ("boundary", "foundation_damping", "0.1"),
+                ("boundary", "damping_ratio", "0.1"),
                 ("solver", "method", "\"iterative\""),
                 ("output", "field", field),
             ],
@@ -372,4 +373,70 @@ fn backward_stepping_methods_refuse_boundary_damping() {
         let t = edit(&damped, &[("solver", "method", &format!("\"{method}\""))]);
         assert!(granrs::Scene::from_toml_str(&t).is_ok(), "{method}");
     }
+}
+
+/// The exact response kernel damped at a uniform rate (a viscous
+/// foundation, Rayleigh's alpha) against the same boundary's damped modes
+/// summed into a kernel: they converge to each other as the mode counts
+/// grow (the modal truncation error), below and above the foundation's
+/// own frequency; damping per frequency is refused by the exact kernel.
+#[test]
+fn the_exact_kernel_takes_a_uniform_damping() {
+    for damping in [
+        "foundation_damping = 0.004",
+        "rayleigh = [0.05, 0.0]\nfoundation_damping = 0.02",
+    ] {
+        let base = edit(
+            &damped_membrane(damping, "iterative", 0.02, ""),
+            &[
+                ("boundary", "representation", "\"response\""),
+                ("boundary", "foundation", "0.001"),
+                ("", "t_end", "30.0"),
+            ],
+        );
+        let exact_of = |toml: &str| {
+            run(&edit(
+                &toml.replace("modes = [16, 16]\n", ""),
+                &[("boundary", "kernel", "\"exact\"")],
+            ))
+        };
+        let exact = exact_of(&base);
+        let mut last = f64::INFINITY;
+        for m in [32, 64, 128, 256] {
+            let modes = run(&edit(
+                &base,
+                &[
+                    ("boundary", "kernel", "\"modes\""),
+                    ("boundary", "modes", &format!("[{m}, {m}]")),
+                ],
+            ));
+            let d = (exact.stat("transmitted_fraction") - modes.stat("transmitted_fraction")).abs();
+            println!(
+                "{damping}: exact {:.7} vs {m} x {m} modes {:.7} (|d| {d:.1e})",
+                exact.stat("transmitted_fraction"),
+                modes.stat("transmitted_fraction")
+            );
+            last = d;
+        }
+        // the modal truncation error of the fraction is not monotone in the
+        // counts (it changes sign), so only the finest set is held to it
+        assert!(last < 2e-6, "{last}");
+        let undamped = exact_of(&base.replace(damping, ""));
+        assert!(
+            (undamped.stat("transmitted_fraction") - exact.stat("transmitted_fraction")).abs()
+                > 10.0 * last,
+            "the damping changes the absorbed energy"
+        );
+    }
+    let refused = edit(
+        &damped_membrane("damping_ratio = 0.05", "iterative", 0.02, ""),
+        &[
+            ("boundary", "representation", "\"response\""),
+            ("boundary", "kernel", "\"exact\""),
+        ],
+    );
+    let err = granrs::Scene::from_toml_str(&refused)
+        .and_then(|s| granrs::compile(&s).map(|_| ()))
+        .expect_err("damping_ratio with the exact kernel");
+    assert_eq!(err.key, "boundary.damping_ratio", "{err}");
 }

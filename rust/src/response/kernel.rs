@@ -45,7 +45,9 @@ use super::quadrature::{
     TimeRule,
 };
 use super::series::DistanceSeries;
-use super::special::{one_minus_cos_over_x2, one_minus_sinc_over_x2, poly_exp_moment, sinc};
+use super::special::{
+    one_minus_cos_over_x2, one_minus_sinc_over_x2, poly_exp_moment, sinc, KleinGordon,
+};
 use crate::boundary::ModalSet;
 
 /// A linear medium in scaled units; densities are per area (membrane,
@@ -302,7 +304,8 @@ impl Rules {
 struct MembraneResponse {
     c: f64,
     tension: f64,
-    w0: f64,
+    /// cos(w0 tau), with a uniform damping's e^(-beta t) (`KleinGordon`)
+    kg: KleinGordon,
     src: Arc<Source>,
     rules: Arc<Rules>,
     /// the same integral as a series once the front has passed the whole
@@ -343,7 +346,7 @@ impl Response for MembraneResponse {
                 // hi - r = v^2 - vb^2 = (v - vb)(v + vb)
                 let gap = if to_hi { dv * (v + vb) } else { hi - r };
                 let tau = v * (ct + r).sqrt() / self.c;
-                src.density.value(r, gap) * (self.w0 * tau).cos() / (ct + r).sqrt()
+                src.density.value(r, gap) * self.kg.cos(tau, t) / (ct + r).sqrt()
             };
             let left_singular = !front && sb;
             // The piece's v = vb end can sit close to a singularity off the
@@ -397,8 +400,8 @@ impl Response for MembraneResponse {
     }
 
     fn bandwidth(&self) -> f64 {
-        // cos(w0 tau) with tau ~ t far from the cut
-        self.w0
+        // cos(w0 tau) with tau ~ t far from the cut (and e^(-beta t))
+        self.kg.bandwidth()
     }
 }
 
@@ -410,7 +413,8 @@ impl Response for MembraneResponse {
 struct StringResponse {
     c: f64,
     impedance: f64,
-    w0: f64,
+    /// J0(w0 tau), with a uniform damping's e^(-beta t) (`KleinGordon`)
+    kg: KleinGordon,
     src: Arc<Source>,
     /// point loads: no averaging
     point: bool,
@@ -425,7 +429,7 @@ impl StringResponse {
         }
         // (ct - x)(ct + x) keeps the product accurate near the front
         let tau = ((ct - x) * (ct + x)).sqrt() / self.c;
-        libm::j0(self.w0 * tau)
+        self.kg.j0(tau, t)
     }
 }
 
@@ -475,8 +479,8 @@ impl Response for StringResponse {
     }
 
     fn bandwidth(&self) -> f64 {
-        // J0(w0 tau), tau ~ t far from the front
-        self.w0
+        // J0(w0 tau), tau ~ t far from the front (and e^(-beta t))
+        self.kg.bandwidth()
     }
 }
 
@@ -666,6 +670,7 @@ fn responses_for(
     sources: &[Arc<Source>],
     a: f64,
     acc: Accuracy,
+    beta: f64,
 ) -> Vec<Box<dyn Response>> {
     match *medium {
         Medium::Membrane {
@@ -674,10 +679,16 @@ fn responses_for(
             foundation,
         } => {
             let rules = Arc::new(Rules::new(acc.space_points));
-            let (c, w0) = ((tension / density).sqrt(), (foundation / density).sqrt());
+            let (c, kg) = (
+                (tension / density).sqrt(),
+                KleinGordon::new(foundation / density, beta),
+            );
             let series: Vec<Option<DistanceSeries>> = sources
                 .par_iter()
-                .map(|src| acc.series.then(|| DistanceSeries::new(&src.density, c, w0)))
+                .map(|src| {
+                    acc.series
+                        .then(|| DistanceSeries::damped(&src.density, c, kg))
+                })
                 .collect();
             sources
                 .iter()
@@ -686,7 +697,7 @@ fn responses_for(
                     Box::new(MembraneResponse {
                         c,
                         tension,
-                        w0,
+                        kg,
                         src: src.clone(),
                         rules: rules.clone(),
                         series,
@@ -700,9 +711,9 @@ fn responses_for(
             foundation,
         } => {
             let rule = Arc::new(Gauss::new(acc.space_points.min(24)));
-            let (c, w0, impedance) = (
+            let (c, kg, impedance) = (
                 (tension / density).sqrt(),
-                (foundation / density).sqrt(),
+                KleinGordon::new(foundation / density, beta),
                 (tension * density).sqrt(),
             );
             sources
@@ -711,7 +722,7 @@ fn responses_for(
                     Box::new(StringResponse {
                         c,
                         impedance,
-                        w0,
+                        kg,
                         src: src.clone(),
                         point: a == 0.0,
                         rule: rule.clone(),
@@ -732,12 +743,18 @@ pub struct ExactOptions {
     /// Membranes and strings need no tolerance: a source farther than
     /// c t_end + 2a has not arrived, and all others are summed.
     pub image_tolerance: f64,
+    /// A uniform damping rate beta (w'' + 2 beta w' + ...: a viscous
+    /// foundation, Rayleigh's mass-proportional part), membranes and
+    /// strings only: the response is e^(-beta t) times the undamped one at
+    /// w0^2 - beta^2 (`KleinGordon`).
+    pub damping: f64,
 }
 
 impl Default for ExactOptions {
     fn default() -> Self {
         ExactOptions {
             image_tolerance: 1e-14,
+            damping: 0.0,
         }
     }
 }
@@ -767,7 +784,18 @@ pub fn exact_kernel_with(
     let nc = geometry.contacts.len();
     // moments are needed on intervals 0..=steps, so h up to (steps+1) dt
     let t_reach = (steps + 1) as f64 * dt;
+    if !(options.damping >= 0.0 && options.damping.is_finite()) {
+        return Err(KernelError::new(format!(
+            "damping = {}: must be finite and >= 0",
+            options.damping
+        )));
+    }
     if let Medium::Plate { .. } = medium {
+        if options.damping > 0.0 {
+            return Err(KernelError::new(
+                "the exact plate kernel is undamped (its damped Green's function is not built)",
+            ));
+        }
         return super::plate::plate_kernel(medium, geometry, dt, steps, options.image_tolerance);
     }
     let c = match *medium {
@@ -797,14 +825,14 @@ pub fn exact_kernel_with(
     for plan in &plans {
         kernel.images += plan.terms.len();
         let sources = sources_for(medium, &plan.terms, a);
-        let resp = responses_for(medium, &sources, a, PRODUCTION);
+        let resp = responses_for(medium, &sources, a, PRODUCTION, options.damping);
         let refs: Vec<&dyn Response> = resp.iter().map(|r| r.as_ref()).collect();
         let mom = sum_moments(&refs, dt, steps + 1, &rule);
         let (h, g, q) = assemble(&mom, dt, steps);
         scale = scale.max(mom.iter().map(|m| (m[0] + m[1]).abs()).fold(0.0, f64::max));
         // error estimate: the same moments with finer rules, on a sample of
         // steps of each source; deviations of the sources add
-        let check = responses_for(medium, &sources, a, CHECK);
+        let check = responses_for(medium, &sources, a, CHECK, options.damping);
         let prod_refs: Vec<&dyn Response> = resp.iter().map(|r| r.as_ref()).collect();
         worst_error = worst_error.max(
             check
@@ -1935,6 +1963,125 @@ granules = false
             last = dev;
         }
         assert!(last < 1e-6, "{last:e}");
+    }
+
+    #[test]
+    fn damped_image_kernel_of_a_finite_membrane_matches_its_damped_modes() {
+        // A uniform damping rate beta (viscous foundation c_f = 2 beta rho)
+        // turns the exact response into e^(-beta t) times the undamped one
+        // at w0^2 - beta^2; the damped sine modes (each 2 zeta w = 2 beta)
+        // converge to it as the counts grow, as in the undamped test above.
+        // Below and above the foundation's w0 = 0.1: at beta = 0.25 the
+        // factor is cosh (w0^2 - beta^2 < 0) and the series and quadrature
+        // take their hyperbolic forms.
+        let (rho, tens, kf, a) = (0.1, 0.1, 0.001, 1.0);
+        let (lx, ly) = (10.0, 8.0);
+        let contacts = vec![vec![3.0, 4.0], vec![7.5, 2.5]];
+        let (dt, steps, from) = (0.05, 400, 40);
+        let med = Medium::Membrane {
+            tension: tens,
+            density: rho,
+            foundation: kf,
+        };
+        let geo = Geometry {
+            size: Some(vec![lx, ly]),
+            contacts: contacts.clone(),
+            patch_radius: a,
+        };
+        let membrane = Membrane::new([lx, ly], rho, tens, kf);
+        for beta in [0.03, 0.25] {
+            let options = ExactOptions {
+                damping: beta,
+                ..ExactOptions::default()
+            };
+            let exact = exact_kernel_with(&med, &geo, dt, steps, &options).unwrap();
+            assert!(exact.error_estimate < 1e-12, "{}", exact.error_estimate);
+            let undamped = exact_kernel(&med, &geo, dt, steps).unwrap();
+            let mut last = f64::INFINITY;
+            for counts in [40usize, 80, 160, 320] {
+                let mut set = build_modal_set(
+                    &membrane,
+                    &ModeSelection::Counts(vec![counts, counts]),
+                    &contacts,
+                    Load::Disk,
+                    a,
+                    true,
+                );
+                set.gamma = vec![2.0 * beta; set.len()];
+                let modal = modal_kernel(&set, dt, steps);
+                let mut dev = 0.0f64;
+                for p in 0..4 {
+                    let top = exact.h[p].iter().fold(0.0f64, |s, x| s.max(x.abs()));
+                    let d = (from..=steps)
+                        .map(|m| (modal.h[p][m] - exact.h[p][m]).abs())
+                        .fold(0.0, f64::max)
+                        / top;
+                    dev = dev.max(d);
+                }
+                println!(
+                    "beta {beta}, {counts} x {counts}: max relative deviation {dev:.2e} (error estimate {:.1e})",
+                    exact.error_estimate
+                );
+                assert!(dev < 0.5 * last, "{counts}: {dev:e} after {last:e}");
+                last = dev;
+            }
+            assert!(last < 1e-5, "{last:e}");
+            // and damping matters: at t = 20 the transfer has decayed
+            let m = 400;
+            assert!(exact.h[1][m].abs() < 0.5 * undamped.h[1][m].abs().max(1e-30) || beta < 0.1);
+        }
+    }
+
+    #[test]
+    fn damped_string_is_the_telegraph_equation() {
+        // The unbounded string without a foundation, damped at rate beta:
+        // rho w'' + 2 beta rho w' = T w'' + f is the telegraph equation,
+        // whose Green's function is e^(-beta t) I0(beta sqrt(t^2 - x^2/c^2))
+        // / (2 sqrt(T rho)) inside the front (Morse & Feshbach, Methods of
+        // Theoretical Physics, 1953, sec. 7.4). H_m of a point load against
+        // Gauss integration of the hat times that form, I0 from its
+        // integral representation.
+        let (tens, rho, beta): (f64, f64, f64) = (2.0, 0.5, 0.7);
+        let imp = (tens * rho).sqrt();
+        let g = |t: f64| -> f64 {
+            if t <= 0.0 {
+                return 0.0;
+            }
+            let x = beta * t;
+            let n = 2000;
+            let i0: f64 = (0..n)
+                .map(|k| {
+                    let th = PI * (k as f64 + 0.5) / n as f64;
+                    (x * th.cos() - beta * t).exp()
+                })
+                .sum::<f64>()
+                / n as f64;
+            i0 / (2.0 * imp)
+        };
+        let med = Medium::String {
+            tension: tens,
+            density: rho,
+            foundation: 0.0,
+        };
+        let (dt, steps) = (0.1, 300);
+        let options = ExactOptions {
+            damping: beta,
+            ..ExactOptions::default()
+        };
+        let k =
+            exact_kernel_with(&med, &unbounded(vec![vec![0.0]], 0.0), dt, steps, &options).unwrap();
+        let rule = Gauss::new(20);
+        for m in [1usize, 2, 10, 100, 299] {
+            let tm = m as f64 * dt;
+            let hat = |t: f64| 1.0 - (t - tm).abs() / dt;
+            let want = rule.integrate(tm - dt, tm, |t| hat(t) * g(t))
+                + rule.integrate(tm, tm + dt, |t| hat(t) * g(t));
+            let got = k.h[0][m];
+            assert!(
+                (got - want).abs() < 1e-13 * want.abs().max(1e-3 * dt / imp),
+                "H_{m}: {got} vs {want}"
+            );
+        }
     }
 
     struct OneMode {

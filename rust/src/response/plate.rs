@@ -1413,6 +1413,7 @@ mod tests {
             steps,
             &ExactOptions {
                 image_tolerance: 1e-5,
+                ..ExactOptions::default()
             },
         )
         .unwrap();

@@ -19,6 +19,7 @@
 
 use super::density::Density;
 use super::quadrature::Gauss;
+use super::special::KleinGordon;
 
 /// The series is used only where max|delta|/u0 is at most this.
 const RATIO: f64 = 0.8;
@@ -36,11 +37,17 @@ pub struct DistanceSeries {
     /// int |rho|: the scale of h against which terms are judged
     mass: f64,
     c: f64,
-    w0: f64,
+    kg: KleinGordon,
 }
 
 impl DistanceSeries {
     pub fn new(density: &Density, c: f64, w0: f64) -> DistanceSeries {
+        Self::damped(density, c, KleinGordon::new(w0 * w0, 0.0))
+    }
+
+    /// The same for a uniformly damped medium (`KleinGordon`): every
+    /// value carries its e^(-beta t).
+    pub fn damped(density: &Density, c: f64, kg: KleinGordon) -> DistanceSeries {
         let (lo, hi) = density.support();
         let s0sq = 0.5 * (lo * lo + hi * hi);
         let dmax = 0.5 * (hi - lo) * (hi + lo) / (c * c);
@@ -70,7 +77,7 @@ impl DistanceSeries {
             mu,
             mass,
             c,
-            w0,
+            kg,
         }
     }
 
@@ -86,16 +93,18 @@ impl DistanceSeries {
             return None;
         }
         let sq = u.sqrt();
-        let (sn, cs) = (self.w0 * sq).sin_cos();
-        let w2 = self.w0 * self.w0;
+        let kg = &self.kg;
+        let (wsn, cs) = kg.sin_cos(sq, t);
+        // undamped: w0^2 as the undamped series always squared it
+        let w2 = if kg.beta == 0.0 { kg.w * kg.w } else { kg.w2 };
         // f and f' at u0; f' = -w0 sin(z)/(2u) - cos(z)/(2 u^(3/2))
         let mut a0 = cs / sq;
-        let mut a1 = -0.5 * (self.w0 * sn + cs / sq) / u;
+        let mut a1 = -0.5 * (wsn + cs / sq) / u;
         let mut sum = a0 * self.mu[0] + a1 * self.mu[1];
         let mut size = (a0 * self.mu[0]).abs() + (a1 * self.mu[1]).abs();
         // |f| <= 1/sqrt(u0) up to the series' own variation: the scale
         // that rounding and truncation are judged against
-        let scale = self.mass / sq;
+        let scale = self.mass / sq * kg_size(kg, cs, t);
         let mut dk = self.dmax;
         let mut small = 0;
         for k in 0..TERMS - 1 {
@@ -120,6 +129,16 @@ impl DistanceSeries {
             a1 = a2;
         }
         None
+    }
+}
+
+/// The size of the damped factor at t (1 undamped): what the series'
+/// rounding and truncation are judged against.
+fn kg_size(kg: &KleinGordon, cs: f64, t: f64) -> f64 {
+    if kg.beta == 0.0 {
+        1.0
+    } else {
+        cs.abs().max((-kg.beta * t).exp())
     }
 }
 

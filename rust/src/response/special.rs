@@ -187,6 +187,121 @@ pub fn poly_exp_moment(c: [f64; 3], x: f64) -> (f64, f64) {
     }
 }
 
+/// e^(-x) I0(x) for x >= 0 (I0 the modified Bessel function): the power
+/// series (positive terms, no cancellation) up to x = 20, the asymptotic
+/// series e^(-x) I0(x) ~ (2 pi x)^(-1/2) sum_k ((2k-1)!!)^2 / (k! (8x)^k)
+/// beyond, cut at its smallest term (~e^(-2x) < 1e-17 there).
+pub fn i0_scaled(x: f64) -> f64 {
+    let x = x.abs();
+    if x <= 20.0 {
+        let q = 0.25 * x * x;
+        let (mut term, mut sum) = (1.0, 1.0);
+        for k in 1..200 {
+            let k = k as f64;
+            term *= q / (k * k);
+            sum += term;
+            if term < 1e-17 * sum {
+                break;
+            }
+        }
+        sum * (-x).exp()
+    } else {
+        let (mut term, mut sum) = (1.0, 1.0);
+        for k in 1..60 {
+            let k = k as f64;
+            let next = term * (2.0 * k - 1.0) * (2.0 * k - 1.0) / (8.0 * k * x);
+            if next.abs() >= term.abs() {
+                break;
+            }
+            term = next;
+            sum += term;
+            if term < 1e-17 * sum {
+                break;
+            }
+        }
+        sum / (2.0 * std::f64::consts::PI * x).sqrt()
+    }
+}
+
+/// The Klein-Gordon factor of a medium damped at a uniform rate: with
+/// w'' + 2 beta w' + w0^2 w = c^2 lap w + f, w = e^(-beta t) v makes v
+/// undamped at w0^2 - beta^2, which is negative when the damping is above
+/// the foundation's frequency (cos and J0 become cosh and I0). Every
+/// factor carries e^(-beta t) inside, so nothing overflows where the
+/// growth of cosh is cancelled by the decay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KleinGordon {
+    /// w0^2 - beta^2 and the square root of its size
+    pub w2: f64,
+    pub w: f64,
+    pub beta: f64,
+}
+
+impl KleinGordon {
+    pub fn new(w0_squared: f64, beta: f64) -> KleinGordon {
+        let w2 = w0_squared - beta * beta;
+        KleinGordon {
+            w2,
+            w: w2.abs().sqrt(),
+            beta,
+        }
+    }
+
+    /// e^(-beta t) cos(w tau), or e^(-beta t) cosh(w tau) when w2 < 0.
+    #[inline]
+    pub fn cos(&self, tau: f64, t: f64) -> f64 {
+        if self.beta == 0.0 {
+            // undamped: exactly the expression of the undamped kernels
+            return (self.w * tau).cos();
+        }
+        let x = self.w * tau;
+        if self.w2 >= 0.0 {
+            (-self.beta * t).exp() * x.cos()
+        } else {
+            0.5 * ((x - self.beta * t).exp() + (-x - self.beta * t).exp())
+        }
+    }
+
+    /// (s, c): c = `cos`, and s = -dc/dtau: w sin(w tau), or -w sinh(w
+    /// tau) when w2 < 0, times e^(-beta t).
+    #[inline]
+    pub fn sin_cos(&self, tau: f64, t: f64) -> (f64, f64) {
+        let x = self.w * tau;
+        if self.beta == 0.0 {
+            let (s, c) = x.sin_cos();
+            return (self.w * s, c);
+        }
+        if self.w2 >= 0.0 {
+            let (s, c) = x.sin_cos();
+            let e = (-self.beta * t).exp();
+            (e * self.w * s, e * c)
+        } else {
+            let (a, b) = ((x - self.beta * t).exp(), (-x - self.beta * t).exp());
+            (-0.5 * self.w * (a - b), 0.5 * (a + b))
+        }
+    }
+
+    /// e^(-beta t) J0(w tau), or e^(-beta t) I0(w tau) when w2 < 0.
+    #[inline]
+    pub fn j0(&self, tau: f64, t: f64) -> f64 {
+        let x = self.w * tau;
+        if self.beta == 0.0 {
+            return libm::j0(x);
+        }
+        if self.w2 >= 0.0 {
+            (-self.beta * t).exp() * libm::j0(x)
+        } else {
+            i0_scaled(x) * (x - self.beta * t).exp()
+        }
+    }
+
+    /// Rate at which the factor changes along t: what a time rule must
+    /// resolve besides the response's kinks.
+    pub fn bandwidth(&self) -> f64 {
+        self.w + self.beta
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -231,5 +346,25 @@ mod tests {
         let a = 1.0;
         let exact = 2.0 * (0.5f64).acos() - 0.75f64.sqrt();
         assert!((a * a * lens(1.0, 1.0, 2.0) - exact).abs() < 1e-15);
+    }
+
+    #[test]
+    #[allow(clippy::excessive_precision)] // the reference's own digits
+    fn i0_scaled_matches_reference_values() {
+        // e^(-x) I0(x) from mpmath (besseli, 30 digits), on both sides of
+        // the switch from the power series to the asymptotic one at x = 20
+        for (x, want) in [
+            (0.0, 1.0),
+            (0.5, 0.645035270449150068107996629746),
+            (1.0, 0.465759607593640436501901529563),
+            (7.0, 0.153737744672881248152830756966),
+            (19.9, 0.0900085888643895972940716588452),
+            (20.1, 0.0895537636206134440353403211278),
+            (35.0, 0.0676783783504136257278640433619),
+            (300.0, 0.0230425584150854617939154879511),
+        ] {
+            let got = i0_scaled(x);
+            assert!((got - want).abs() < 2e-15 * want, "x {x}: {got} vs {want}");
+        }
     }
 }

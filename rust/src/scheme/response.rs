@@ -23,7 +23,8 @@ use crate::error::RunError;
 use crate::model::{Model, ResponseBoundary};
 use crate::response::convolution::History;
 use crate::response::kernel::{
-    exact_kernel, modal_kernel, mode_displacement_coefficients, FohKernel, KernelError,
+    exact_kernel_with, modal_kernel, mode_displacement_coefficients, ExactOptions, FohKernel,
+    KernelError,
 };
 use crate::solver::Solver;
 use crate::state::State;
@@ -56,7 +57,14 @@ pub fn kernel_for(
     if let Some(set) = &b.modes {
         return Ok(Arc::new(modal_kernel(set, h, steps)));
     }
-    let key = format!("{:?}|{:?}|{}|{}", b.medium, b.geometry, h.to_bits(), steps);
+    let key = format!(
+        "{:?}|{:?}|{}|{}|{}",
+        b.medium,
+        b.geometry,
+        h.to_bits(),
+        steps,
+        b.damping.to_bits()
+    );
     if let Some((_, k)) = cache()
         .lock()
         .expect("cache")
@@ -65,7 +73,17 @@ pub fn kernel_for(
     {
         return Ok(k.clone());
     }
-    let kernel = Arc::new(exact_kernel(&b.medium, &b.geometry, h, steps)?);
+    let options = ExactOptions {
+        damping: b.damping,
+        ..ExactOptions::default()
+    };
+    let kernel = Arc::new(exact_kernel_with(
+        &b.medium,
+        &b.geometry,
+        h,
+        steps,
+        &options,
+    )?);
     let mut c = cache().lock().expect("cache");
     if c.len() >= CACHED_KERNELS {
         c.remove(0);
