@@ -453,7 +453,7 @@ pub const KEYS: &[Key] = &[
         C,
         "precompression",
         Ty::Float(NONNEGATIVE),
-        "static force F0 pushing granule 0 towards the boundary: the run starts from the static equilibrium under it (overlaps (F0/k)^(2/3)), u measured from it",
+        "static force F0 pushing granule 0 towards the boundary: the run starts from the static equilibrium under it (overlaps (F0/k)^(2/3), a flexible boundary's modes at its static deflection), u measured from it; not with representation = \"response\"",
     )
     .on(TOUCHED)
     .unit("N")
