@@ -339,6 +339,11 @@ fn a_damped_response_kernel_repeats_the_damped_modal_run() {
         );
         assert!(df < 1e-9, "{df:e}");
         assert!((tb - absorbed).abs() < 1e-4, "{tb} vs {absorbed}");
+        // the response's balance: chains + absorbed = E_in, to the chain
+        // scheme's error (the same Verlet error as the modal run's)
+        let (ea, eb) = (a.stat("energy_error"), b.stat("energy_error"));
+        println!("energy error: modal {ea:.3e}, response {eb:.3e}");
+        assert!(eb < 2.0 * ea + 1e-12, "{eb} vs {ea}");
         assert!(a.stat("e_dissipated_end") > 0.01 * a.stat("e_in"));
         assert_eq!(b.stat("e_dissipated_end"), 0.0, "the chains are elastic");
         let warned = b.stats["warnings"].as_array().unwrap();
