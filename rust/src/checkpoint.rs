@@ -57,6 +57,14 @@ pub enum StepperHeader {
         prev: f64,
         counts: (u64, u64, u64, u64),
     },
+    /// `adaptive` on the graded mesh: the mesh's part as `Graded`, and the
+    /// controller's position (level, accepted, rejected, halves, h_min,
+    /// h_max).
+    AdaptiveGraded {
+        prev: f64,
+        counts: (u64, u64, u64, u64),
+        position: (usize, u64, u64, u64, f64, f64),
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -170,6 +178,19 @@ impl Checkpoint {
                     t0,
                     n,
                     stats: (st.iterations, st.iterations_max, st.residual_max),
+                }
+            }
+            Stepper::AdaptiveGraded(a) => {
+                let g = a.graded();
+                let (q, v) = g.scheme().stored();
+                let (closed, onset, arel) = g.contact_arrays();
+                names.extend(["scheme_q", "scheme_v", "closed", "onset", "arel"].map(String::from));
+                arrays.extend([q, v, closed, onset, arel]);
+                let st = g.stats;
+                StepperHeader::AdaptiveGraded {
+                    prev: g.prev(),
+                    counts: (st.steps, st.events, st.landings, st.discarded),
+                    position: a.position(),
                 }
             }
             Stepper::Graded(g) => {
@@ -330,6 +351,23 @@ impl Checkpoint {
                     .ok_or_else(|| corrupt("truncated data"))?;
                 g.restore(q, v, (&extra[0], &extra[1], &extra[2]), *prev, *counts)
                     .map_err(corrupt)
+            }
+            (
+                Stepper::AdaptiveGraded(a),
+                StepperHeader::AdaptiveGraded {
+                    prev,
+                    counts,
+                    position,
+                },
+            ) => {
+                let extra = self
+                    .arrays
+                    .get(12..15)
+                    .ok_or_else(|| corrupt("truncated data"))?;
+                a.graded_mut()
+                    .restore(q, v, (&extra[0], &extra[1], &extra[2]), *prev, *counts)
+                    .map_err(corrupt)?;
+                a.restore_position(*position).map_err(corrupt)
             }
             _ => Err(corrupt("written by another method")),
         }

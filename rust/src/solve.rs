@@ -13,7 +13,7 @@ use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::record::{Recorder, Table};
 use crate::scene::Method;
-use crate::scheme::adaptive::Adaptive;
+use crate::scheme::adaptive::{Adaptive, GradedAdaptive};
 use crate::scheme::graded::Graded;
 use crate::scheme::Scheme;
 use crate::solver::Solver;
@@ -95,14 +95,22 @@ fn non_finite(model: &Model, s: &State, stepper: &Stepper) -> String {
 #[allow(clippy::large_enum_variant)] // one per run, never moved while stepping
 pub(crate) enum Stepper {
     Fixed(Scheme),
+    /// `adaptive` on scenes the graded event mesh does not take (contact
+    /// damping, drives): step doubling on `splitting4`.
     Adaptive(Box<Adaptive>),
+    /// `adaptive` on the graded event mesh.
+    AdaptiveGraded(Box<GradedAdaptive>),
     /// The graded event mesh (`graded4`, `graded6`).
     Graded(Box<Graded>),
 }
 
 impl Stepper {
     fn new(model: &Model, solver: &Solver, s: &mut State) -> Result<Stepper, RunError> {
-        Ok(if solver.method == Method::Adaptive {
+        Ok(if solver.method == Method::Adaptive && GradedAdaptive::takes(model) {
+            let mut a = GradedAdaptive::new(model, solver, s)?;
+            a.init(model, s);
+            Stepper::AdaptiveGraded(Box::new(a))
+        } else if solver.method == Method::Adaptive {
             let mut a = Adaptive::new(model, solver, s);
             a.init(model, s)?;
             Stepper::Adaptive(Box::new(a))
@@ -120,6 +128,7 @@ impl Stepper {
         match self {
             Stepper::Fixed(sc) => sc.modal_displacement(s, q),
             Stepper::Adaptive(a) => a.modal_displacement(s, q),
+            Stepper::AdaptiveGraded(a) => a.graded_mut().scheme_mut().modal_displacement(s, q),
             Stepper::Graded(g) => g.scheme_mut().modal_displacement(s, q),
         }
     }
@@ -133,6 +142,7 @@ impl Stepper {
                 .zip(&a.modes().v)
                 .position(|(x, y)| !(x.is_finite() && y.is_finite())),
             Stepper::Graded(g) => g.scheme().non_finite_mode(),
+            Stepper::AdaptiveGraded(a) => a.graded().scheme().non_finite_mode(),
         }
     }
 }
@@ -247,6 +257,7 @@ fn advance(
         match &mut stepper {
             Stepper::Fixed(sc) => sc.step(model, &mut s)?,
             Stepper::Adaptive(a) => a.step(model, &mut s, t_end)?,
+            Stepper::AdaptiveGraded(a) => a.step(model, &mut s, t_end)?,
             Stepper::Graded(g) => g.step(model, &mut s, t_end)?,
         }
         n += 1;
@@ -335,6 +346,20 @@ fn advance(
             stats.insert("dt_max".into(), json!(a.h_max * tu));
             stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
             stats.insert("tolerance".into(), json!(solver.tolerance));
+            stats.insert("adaptive_base".into(), json!("splitting4"));
+        }
+        Stepper::AdaptiveGraded(a) => {
+            let tu = model.scale.time;
+            let st = a.graded().stats;
+            stats.insert("rejected_steps".into(), json!(a.rejected));
+            stats.insert("dt_min".into(), json!(a.h_min * tu));
+            stats.insert("dt_max".into(), json!(a.h_max * tu));
+            stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
+            stats.insert("tolerance".into(), json!(solver.tolerance));
+            stats.insert("adaptive_base".into(), json!("graded6"));
+            stats.insert("events".into(), json!(st.events));
+            stats.insert("landings".into(), json!(st.landings));
+            stats.insert("discarded_steps".into(), json!(st.discarded));
         }
         Stepper::Graded(g) => {
             let st = g.stats;

@@ -10,6 +10,7 @@
 //! the event - it is located, to the step that the tolerance needs, rather
 //! than stepped over.
 
+use super::graded::{self, Graded, Memo};
 use super::Scheme;
 use crate::error::RunError;
 use crate::model::Model;
@@ -220,4 +221,257 @@ impl Adaptive {
             return Ok(());
         }
     }
+}
+
+/// Deepest rung of `GradedAdaptive`'s nominal steps (its halves use rungs
+/// `RUNGS` further down, which the ladder must hold).
+const DEEPEST: usize = graded::RUNGS_MAX - 2 * graded::RUNGS as usize;
+/// Most the nominal step grows after one step (rungs: an octave).
+const GROW_RUNGS: usize = graded::RUNGS as usize;
+/// Round-off of a difference of two states, in ulps of their size.
+const ROUNDOFF: f64 = 16.0;
+/// Aim below the bound by this factor (fewer rejections).
+const SAFETY: f64 = 0.5;
+
+/// `adaptive` on the graded event mesh (`scheme::graded`): its nominal step
+/// is chosen per step, from a ladder h0 2^(-k/8), by step doubling on
+/// `graded6`.
+///
+/// A step: the graded step at the current nominal step h (the mesh of the
+/// windows, event detection and landing all as in `graded6`; its length L
+/// is h outside the windows and shorter inside), then two steps of L/2 from
+/// the same start. Their difference times 2^6/(2^6 - 1) estimates the local
+/// error of the step of L; the step is accepted when that is at most
+/// `tolerance` times h over the fastest contact time - an error per unit of
+/// nominal step, so that the global error, a sum of local ones over
+/// ~T / h steps, follows the tolerance with slope 1 (an error per step
+/// would give slope p / (p + 1)). The bound is on the nominal step, not on
+/// L: the mesh makes every window step err O(h^7) however short it is.
+///
+/// Of an accepted step the two halves are kept (local extrapolation: 2^6
+/// times more accurate for the same work) unless the step landed on an
+/// event - there the landed step, whose overlap is zero to round-off, keeps
+/// the contact bookkeeping exact - or unless the halves end with an overlap
+/// on the other side of zero than the step's bookkeeping says.
+///
+/// Why step doubling on `graded6`, not the `graded4` / `graded6` pair: the
+/// pair's difference estimates the order-4 error, so propagating the
+/// order-6 solution against it overestimates the error by a growing factor
+/// and the achieved error would follow tolerance^(6/4); propagating the
+/// order-4 solution pays the order-6 step for a 4th-order result. Measured
+/// in docs/accuracy.md (section 1).
+pub struct GradedAdaptive {
+    graded: Graded,
+    memo: Memo,
+    top: f64,
+    level: usize,
+    tol: f64,
+    /// The bound is tol h / contact_time.
+    contact_time: f64,
+    u_ref: f64,
+    v_ref: f64,
+    e_ref: f64,
+    big: State,
+    big_q: Vec<f64>,
+    big_v: Vec<f64>,
+    pub accepted: u64,
+    pub rejected: u64,
+    /// Accepted steps whose two halves were kept.
+    pub halves: u64,
+    pub h_min: f64,
+    pub h_max: f64,
+}
+
+impl GradedAdaptive {
+    pub fn new(model: &Model, solver: &Solver, s: &State) -> Result<GradedAdaptive, RunError> {
+        let base = Solver {
+            method: Method::Graded6,
+            ..solver.clone()
+        };
+        let graded = Graded::new(model, &base, s)?;
+        let v_ref = model.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+        Ok(GradedAdaptive {
+            graded,
+            memo: Memo::default(),
+            top: solver.dt,
+            level: 0,
+            tol: solver.tolerance,
+            contact_time: model.contact_time,
+            u_ref: v_ref * model.contact_time,
+            v_ref,
+            e_ref: model.e_in(),
+            big: s.clone(),
+            big_q: Vec::new(),
+            big_v: Vec::new(),
+            accepted: 0,
+            rejected: 0,
+            halves: 0,
+            h_min: f64::INFINITY,
+            h_max: 0.0,
+        })
+    }
+
+    /// The graded mesh is built for elastic contacts and an impulsive
+    /// start: scenes with contact damping or a drive (pulse, force table,
+    /// precompression) keep the `splitting4` controller (`Adaptive`).
+    pub fn takes(model: &Model) -> bool {
+        model.damping.is_none() && model.drives.is_none()
+    }
+
+    pub fn init(&mut self, model: &Model, s: &mut State) {
+        self.graded.init(model, s);
+        if let Some((q, v)) = self.graded.scheme_mut().pair_mut() {
+            self.big_q = q.clone();
+            self.big_v = v.clone();
+        }
+    }
+
+    pub fn graded(&self) -> &Graded {
+        &self.graded
+    }
+
+    pub fn graded_mut(&mut self) -> &mut Graded {
+        &mut self.graded
+    }
+
+    /// The nominal step of rung k (the graded ladder's expression, so that
+    /// a rung is a ladder length exactly).
+    fn rung(&self, k: usize) -> f64 {
+        self.top * (-(k as f64) / graded::RUNGS).exp2()
+    }
+
+    /// (level, accepted, rejected, halves, h_min, h_max), for a checkpoint.
+    pub fn position(&self) -> (usize, u64, u64, u64, f64, f64) {
+        (
+            self.level,
+            self.accepted,
+            self.rejected,
+            self.halves,
+            self.h_min,
+            self.h_max,
+        )
+    }
+
+    pub fn restore_position(
+        &mut self,
+        (level, accepted, rejected, halves, h_min, h_max): (usize, u64, u64, u64, f64, f64),
+    ) -> Result<(), String> {
+        if level > DEEPEST {
+            return Err(format!("its step level {level} is past the ladder"));
+        }
+        (
+            self.level,
+            self.accepted,
+            self.rejected,
+            self.halves,
+            self.h_min,
+            self.h_max,
+        ) = (level, accepted, rejected, halves, h_min, h_max);
+        Ok(())
+    }
+
+    /// The relative difference of two states: u, v, the boundary's contact
+    /// displacement and energy, each over its scale, less the round-off
+    /// each value carries (`ROUNDOFF` ulps of it), which no step can
+    /// remove: without that, a tolerance near round-off would shrink the
+    /// step without end where the values are large (the granules' u grows
+    /// as they move).
+    fn difference(&self, a: &State, b: &State) -> f64 {
+        let mut d = 0.0f64;
+        let mut at = |x: f64, y: f64, scale: f64| {
+            let noise = ROUNDOFF * f64::EPSILON * x.abs().max(y.abs());
+            d = d.max(((x - y).abs() - noise).max(0.0) / scale);
+        };
+        for (x, y) in a.u.iter().zip(&b.u) {
+            at(*x, *y, self.u_ref);
+        }
+        for (x, y) in a.v.iter().zip(&b.v) {
+            at(*x, *y, self.v_ref);
+        }
+        for (x, y) in a.w_c.iter().zip(&b.w_c) {
+            at(*x, *y, self.u_ref);
+        }
+        at(a.e_boundary, b.e_boundary, self.e_ref);
+        d
+    }
+
+    /// One accepted step, ending at or before `t_end`.
+    pub fn step(&mut self, model: &Model, s: &mut State, t_end: f64) -> Result<(), RunError> {
+        let p = self.graded.order();
+        let gain = f64::from(1 << p);
+        loop {
+            let h = self.rung(self.level);
+            self.graded.save(&mut self.memo);
+            self.graded.set_nominal(h);
+            let landings = self.graded.stats.landings;
+            self.graded.step(model, s, t_end)?;
+            let landed = self.graded.stats.landings > landings;
+            let (t0, t1) = (self.graded.start().0.t, s.t);
+            let len = self.graded.prev();
+            // the step as taken, aside
+            self.big.copy_from(s);
+            if let Some((q, v)) = self.graded.scheme_mut().pair_mut() {
+                self.big_q.copy_from_slice(q);
+                self.big_v.copy_from_slice(v);
+            }
+            // the same step as two halves
+            self.graded.restart(s);
+            let half = 0.5 * len;
+            let repeats = self.graded.on_ladder(len);
+            let before = self.memo.prev();
+            let sc = self.graded.scheme_mut();
+            sc.step_of(model, s, (half, before), repeats)?;
+            s.t = t0 + half;
+            let sc = self.graded.scheme_mut();
+            sc.step_of(model, s, (half, half), repeats)?;
+            s.t = t1;
+            let err = self.difference(&self.big, s) * gain / (gain - 1.0);
+            let bound = self.tol * h / self.contact_time;
+            let ratio = err / bound;
+            if !ratio.is_finite() || ratio > 1.0 {
+                if self.level >= DEEPEST {
+                    return Err(RunError::StepTooSmall { t: t0, h_min: len });
+                }
+                self.graded.restart(s);
+                self.graded.recall(&self.memo);
+                self.rejected += 1;
+                let down = if ratio.is_finite() {
+                    rungs(ratio / SAFETY, p).max(1) as usize
+                } else {
+                    GROW_RUNGS
+                };
+                self.level = (self.level + down).min(DEEPEST);
+                continue;
+            }
+            if landed || !self.graded.consistent(s) {
+                s.copy_from(&self.big);
+                if let Some((q, v)) = self.graded.scheme_mut().pair_mut() {
+                    q.copy_from_slice(&self.big_q);
+                    v.copy_from_slice(&self.big_v);
+                }
+            } else {
+                self.graded.took_halves();
+                self.halves += 1;
+            }
+            self.accepted += 1;
+            self.h_min = self.h_min.min(len);
+            self.h_max = self.h_max.max(len);
+            // the next nominal step from this one's error: err ~ h^(p+1)
+            // against a bound ~ h, so ratio ~ h^p
+            let up = if ratio > 0.0 {
+                (-rungs(ratio / SAFETY, p)).max(0) as usize
+            } else {
+                GROW_RUNGS
+            };
+            self.level = self.level.saturating_sub(up.min(GROW_RUNGS));
+            return Ok(());
+        }
+    }
+}
+
+/// Rungs to move down (negative: up) so that a ratio of error to bound,
+/// ~ h^p, becomes 1: RUNGS log2(ratio) / p, rounded towards the smaller
+/// step.
+fn rungs(ratio: f64, p: i32) -> i64 {
+    (graded::RUNGS * ratio.log2() / f64::from(p)).ceil() as i64
 }

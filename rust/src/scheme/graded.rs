@@ -63,8 +63,8 @@ pub const GRAZE: f64 = 1e-6;
 /// Rungs per octave of the ladder the mesh steps are rounded down to on
 /// modal boundaries, so that their lengths repeat and the stage
 /// coefficients of each length are built once (`Splitting::retime`).
-const RUNGS: f64 = 8.0;
-const RUNGS_MAX: usize = 8 * 40;
+pub const RUNGS: f64 = 8.0;
+pub const RUNGS_MAX: usize = 8 * 40;
 /// Newton iterations of one landing, and locate rounds of one step.
 const NEWTON_MAX: usize = 40;
 const ROUNDS_MAX: usize = 8;
@@ -78,6 +78,24 @@ struct Contact {
     /// Boundary contacts: the chain.
     chain: usize,
     gap: f64,
+}
+
+/// The per-contact bookkeeping of a `Graded` at one step (`save`).
+#[derive(Clone, Default)]
+pub struct Memo {
+    closed: Vec<bool>,
+    onset: Vec<f64>,
+    arel: Vec<f64>,
+    prev: f64,
+    prev_on_ladder: bool,
+    stats: GradedStats,
+}
+
+impl Memo {
+    /// The length of the step before the saved one.
+    pub fn prev(&self) -> f64 {
+        self.prev
+    }
 }
 
 /// Event counts of a graded run (the summary's).
@@ -94,7 +112,10 @@ pub struct GradedStats {
 
 pub struct Graded {
     scheme: Scheme,
+    /// The nominal step (fixed for `graded4`/`graded6`; `adaptive` varies
+    /// it), and the step the ladder of modal step lengths starts from.
     h: f64,
+    top: f64,
     q: f64,
     window: f64,
     ds: f64,
@@ -150,6 +171,7 @@ impl Graded {
         Ok(Graded {
             scheme,
             h,
+            top: h,
             q,
             window,
             ds: h / (q * window.powf((q - 1.0) / q)),
@@ -184,6 +206,70 @@ impl Graded {
 
     pub fn prev(&self) -> f64 {
         self.prev
+    }
+
+    /// The order of the composition (4 or 6).
+    pub fn order(&self) -> i32 {
+        if self.q > 2.0 {
+            6
+        } else {
+            4
+        }
+    }
+
+    /// A new nominal step (`adaptive`'s controller): the mesh of every
+    /// window continues from where it is with the new spacing; the ladder
+    /// of modal step lengths stays that of the first step.
+    pub fn set_nominal(&mut self, h: f64) {
+        self.h = h;
+        self.ds = h / (self.q * self.window.powf((self.q - 1.0) / self.q));
+    }
+
+    /// Copy the per-contact bookkeeping and step counts into `m` (the
+    /// controller's rejected steps go back to it).
+    pub fn save(&self, m: &mut Memo) {
+        m.closed.clone_from(&self.closed);
+        m.onset.clone_from(&self.onset);
+        m.arel.clone_from(&self.arel);
+        m.prev = self.prev;
+        m.prev_on_ladder = self.prev_on_ladder;
+        m.stats = self.stats;
+    }
+
+    pub fn recall(&mut self, m: &Memo) {
+        self.closed.clone_from(&m.closed);
+        self.onset.clone_from(&m.onset);
+        self.arel.clone_from(&m.arel);
+        self.prev = m.prev;
+        self.prev_on_ladder = m.prev_on_ladder;
+        self.stats = m.stats;
+    }
+
+    /// The state at the start of the last step, and the scheme's pair then.
+    pub fn start(&self) -> (&State, &[f64], &[f64]) {
+        (&self.start, &self.start_q, &self.start_v)
+    }
+
+    /// The last step was taken as two halves of its length instead (the
+    /// controller keeps the more accurate pair): the next step follows one
+    /// of half the length.
+    pub fn took_halves(&mut self) {
+        self.prev *= 0.5;
+        self.prev_on_ladder = self.on_ladder(self.prev);
+    }
+
+    /// Whether contact j of the last step's end state `s` is on the side of
+    /// zero its bookkeeping says (an accepted alternative end state must
+    /// not contradict it).
+    pub fn consistent(&self, s: &State) -> bool {
+        (0..self.contacts.len()).all(|j| {
+            let d = s.d[self.contacts[j].g];
+            if self.closed[j] {
+                d >= 0.0
+            } else {
+                d <= 0.0
+            }
+        })
     }
 
     /// Per contact: closed (1/0), the last onset's time (-inf: none) and the
@@ -349,7 +435,7 @@ impl Graded {
         }
         if !past && dt < self.h && !self.ladder.is_empty() {
             // down to the ladder: a shorter step keeps the mesh's bound
-            let k = (RUNGS * (self.h / dt).log2()).ceil() as usize;
+            let k = (RUNGS * (self.top / dt).log2()).ceil() as usize;
             if let Some(&rung) = self.ladder.get(k) {
                 dt = rung.min(dt);
             }
@@ -358,16 +444,16 @@ impl Graded {
     }
 
     /// A step of h is a ladder step (its modal coefficients are cached).
-    fn on_ladder(&self, h: f64) -> bool {
+    pub fn on_ladder(&self, h: f64) -> bool {
         if self.ladder.is_empty() || h.is_nan() || h <= 0.0 {
             return false;
         }
-        let k = (RUNGS * (self.h / h).log2()).round();
+        let k = (RUNGS * (self.top / h).log2()).round();
         k >= 0.0 && self.ladder.get(k as usize) == Some(&h)
     }
 
     /// Back to the start of the step.
-    fn restart(&mut self, s: &mut State) {
+    pub fn restart(&mut self, s: &mut State) {
         s.copy_from(&self.start);
         if let Some((q, v)) = self.scheme.pair_mut() {
             q.copy_from_slice(&self.start_q);
