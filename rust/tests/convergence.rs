@@ -15,6 +15,19 @@ fn reference_with(method: &str, extra: &[(&str, &str, &str)]) -> granrs::solve::
     run(&edit(&reference_toml(), &e))
 }
 
+/// `adaptive` on the reference scene with its default largest step (the
+/// scene's dt = 0.01 would cap it at 1/180 of a contact).
+fn reference_adaptive(tol: &str, extra: &[(&str, &str, &str)]) -> granrs::solve::Output {
+    let mut edits = vec![
+        ("solver", "method", "\"adaptive\""),
+        ("solver", "tolerance", tol),
+        ("output", "granules", "false"),
+        ("output", "interface", "false"),
+    ];
+    edits.extend_from_slice(extra);
+    run(&edit(&reference_toml().replace("dt = 0.01\n", ""), &edits))
+}
+
 /// splitting4 is 4th order between contact events: its energy error falls
 /// at least 10x from dt 0.01 to 0.005 on the reference scene (measured 15x). Steps
 /// that straddle a contact onset or release err as h^2.5 (the Hertz 3/2
@@ -37,7 +50,7 @@ fn splitting4_gains_more_than_second_order() {
 fn schemes_agree_on_the_transmitted_fraction() {
     let fine =
         reference_with("splitting4", &[("solver", "dt", "0.0025")]).stat("transmitted_fraction");
-    let adaptive = reference_with("adaptive", &[("solver", "tolerance", "1e-10")]);
+    let adaptive = reference_adaptive("1e-10", &[]);
     let a = adaptive.stat("transmitted_fraction");
     eprintln!(
         "transmitted: splitting4 dt 0.0025 {fine:.12}, adaptive 1e-10 {a:.12} ({} steps, {} rejected)",
@@ -66,17 +79,11 @@ fn schemes_agree_on_the_transmitted_fraction() {
 /// exactly at t_end.
 #[test]
 fn adaptive_follows_its_tolerance() {
-    let loose = reference_with(
-        "adaptive",
-        &[("solver", "tolerance", "1e-6"), ("", "t_end", "60.0")],
-    );
-    let tight = reference_with(
-        "adaptive",
-        &[("solver", "tolerance", "1e-9"), ("", "t_end", "60.0")],
-    );
+    let loose = reference_adaptive("1e-7", &[("", "t_end", "60.0")]);
+    let tight = reference_adaptive("1e-10", &[("", "t_end", "60.0")]);
     let (el, et) = (loose.stat("energy_error"), tight.stat("energy_error"));
     eprintln!(
-        "adaptive energy error: tol 1e-6 {el:e} ({} steps), 1e-9 {et:e} ({} steps)",
+        "adaptive energy error: tol 1e-7 {el:e} ({} steps), 1e-10 {et:e} ({} steps)",
         loose.stat("steps"),
         tight.stat("steps")
     );

@@ -213,18 +213,21 @@ fn multi_chain_scenes_match_stored_values() {
         steps: 8000.0,
     });
     // adaptive: its step-size decisions see every overlap, so equal step and
-    // rejection counts mean the same trajectory
+    // rejection counts mean the same trajectory. (Re-pinned when adaptive
+    // moved onto the graded mesh: splitting4 doubling gave 870 steps, 98
+    // rejected, e_chains_end 0.6197412016895492, e_interface_end
+    // 0.005258770309731168, energy error 4.9e-8.)
     let adaptive = chain_toml("wall", "adaptive", 0.05, 20.0, TWO_ON_WALL);
     let out = common::run(&adaptive);
     assert_eq!(
         (out.stat("steps"), out.stat("rejected_steps")),
-        (870.0, 98.0)
+        (678.0, 34.0)
     );
-    close(out.stat("e_chains_end"), 0.6197412016895492, "e_chains_end");
+    close(out.stat("e_chains_end"), 0.6197412369305606, "e_chains_end");
     close(
         out.stat("e_interface_end"),
-        0.005258770309731168,
+        0.005258763022667301,
         "e_interface_end",
     );
-    assert!((out.stat("energy_error") - 4.902040231513638e-08).abs() <= 1e-13);
+    assert!((out.stat("energy_error") - 7.670823976013708e-11).abs() <= 1e-16);
 }

@@ -64,7 +64,9 @@ fn scenes() -> Vec<String> {
     vec![
         small.clone(),
         edit(&small, &[("solver", "method", "\"splitting4\"")]),
-        edit(&small, &[("solver", "method", "\"adaptive\"")]).replace("dt = 0.01\n", ""),
+        // a tight tolerance: steps enough for the checkpoints
+        edit(&small, &[("solver", "method", "\"adaptive\"")])
+            .replace("dt = 0.01\n", "tolerance = 1e-12\n"),
         edit(&on_wall(&small), &[]),
         // the graded mesh's per-contact state goes into the checkpoint too
         edit(&small, &[("solver", "method", "\"graded4\"")]),
