@@ -507,7 +507,7 @@ pub const KEYS: &[Key] = &[
     .default("\"balanced\""),
     key(S, "method", Ty::Str(METHODS), "the integration scheme (docs/numerics.md)").default("the preset's"),
     key(S, "dt", Ty::Float(POSITIVE), "time step (adaptive: the largest step; graded4/graded6: the nominal step, shortened near contact events)").unit("s").default("the preset's"),
-    key(S, "tolerance", Ty::Float(TOLERANCE), "local error tolerance of the adaptive method").default("1e-8 (reference preset: 1e-10)"),
+    key(S, "tolerance", Ty::Float(TOLERANCE), "local error tolerance of the adaptive method, per fastest contact time (the global error follows it with slope ~1; scenes with contact damping or a drive: per step of splitting4)").default("1e-8 (reference preset: 1e-10)"),
     key(
         S,
         "iteration_tolerance",

@@ -18,7 +18,8 @@ pub struct Solver {
     pub dt: f64,
     /// Fixed-step methods: steps to t_end (the run ends at steps * dt).
     pub steps: u64,
-    /// Local error tolerance of `adaptive`.
+    /// Local error tolerance of `adaptive` (on the graded mesh: per fastest
+    /// contact time).
     pub tolerance: f64,
     pub iteration_tolerance: f64,
     pub max_iterations: u32,
@@ -35,7 +36,8 @@ pub struct Solver {
 pub const STEPS_PER_CONTACT_FAST: f64 = 20.0;
 pub const STEPS_PER_CONTACT_BALANCED: f64 = 200.0;
 pub const STEPS_PER_CONTACT_MIN: f64 = 10.0;
-/// Local tolerance of the `reference` preset (adaptive).
+/// Local tolerance of the `reference` preset (adaptive; an error per
+/// fastest contact time on the graded mesh).
 pub const REFERENCE_TOLERANCE: f64 = 1e-10;
 /// Local error tolerance of `adaptive` when the scene gives none.
 pub const DEFAULT_TOLERANCE: f64 = 1e-8;
@@ -47,8 +49,9 @@ impl Solver {
     /// step must resolve the fastest contact).
     pub fn for_scene(scene: &Scene, model: &Model) -> Result<Solver, SceneError> {
         let sv = &scene.solver;
-        // Measured on the reference scene (docs/accuracy.md): fast ~7e-5,
-        // balanced ~2e-7, reference ~4e-9 relative energy error.
+        // Measured on the reference scene (docs/accuracy.md, section 4):
+        // fast ~7e-5, balanced ~2e-7, reference ~1e-11 relative energy
+        // error (adaptive on the graded mesh; ~4e-9 before it).
         let (per_contact, preset_tol) = match sv.accuracy() {
             Accuracy::Fast => (STEPS_PER_CONTACT_FAST, DEFAULT_TOLERANCE),
             Accuracy::Balanced => (STEPS_PER_CONTACT_BALANCED, DEFAULT_TOLERANCE),

@@ -71,27 +71,70 @@ fn slope(x: &[f64], y: &[f64]) -> f64 {
     sxy / sxx
 }
 
+const TOLERANCES: [f64; 5] = [1e-8, 1e-9, 1e-10, 1e-11, 1e-12];
+
+fn assert_slope(what: &str, errors: &[f64]) {
+    let p = slope(&TOLERANCES, errors);
+    eprintln!(
+        "{what}: errors {:?} at tolerances {TOLERANCES:?}, slope {p:.3}",
+        errors.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>()
+    );
+    // an error per step would give p / (p + 1) = 0.86 for order 6
+    assert!((0.9..=1.25).contains(&p), "{what}: slope {p}");
+    // an error per unit step: the global error stays below the tolerance
+    for (e, t) in errors.iter().zip(TOLERANCES) {
+        assert!(*e < t, "{what}: error {e:e} at tolerance {t:e}");
+    }
+}
+
+/// The phase error of two spheres - a global error, known exactly - follows
+/// the tolerance with slope ~1 over four decades (measured 1.07: 2.5e-10 at
+/// 1e-8 to 1.2e-14 at 1e-12). Step doubling on splitting4, the controller
+/// before the graded mesh, followed it with slope 0.7-0.86
+/// (docs/accuracy.md, section 1).
 #[test]
-fn measure() {
-    let tols = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12];
-    let mut pe = Vec::new();
-    for &t in &tols {
-        let (e, n) = pair_error(t);
-        eprintln!("pair tol {t:e}: phase error {e:.3e} steps {n}");
-        pe.push(e);
+fn two_spheres_phase_error_follows_the_tolerance() {
+    let errors: Vec<f64> = TOLERANCES.iter().map(|&t| pair_error(t).0).collect();
+    assert_slope("two spheres, phase", &errors);
+    // a tighter tolerance takes more steps, as tol^(-1/6) for order 6
+    let (coarse, fine) = (pair_error(1e-8).1, pair_error(1e-12).1);
+    assert!(fine > 2.0 * coarse, "{coarse} -> {fine} steps");
+}
+
+/// The largest energy error of a dimer of 20 on free ends (~100 onsets and
+/// releases to t = 40, every one landed on) follows the tolerance with
+/// slope ~1 (measured 1.15: 7.5e-10 at 1e-8 to 1.7e-14 at 1e-12).
+#[test]
+fn dimer_energy_error_follows_the_tolerance() {
+    let errors: Vec<f64> = TOLERANCES
+        .iter()
+        .map(|&t| {
+            let out = run(&dimer_toml(t, 40.0));
+            assert!(out.stat("landings") > 50.0, "events landed on");
+            assert_eq!(out.stats["adaptive_base"], "graded6");
+            out.stat("energy_error")
+        })
+        .collect();
+    assert_slope("dimer N = 20, energy", &errors);
+}
+
+/// Scenes the graded mesh does not take - contact damping, a drive - keep
+/// the splitting4 controller (their physics unchanged); a wall-bounded run
+/// on the graded one ends exactly at t_end.
+#[test]
+fn damped_and_driven_scenes_keep_the_splitting4_controller() {
+    let base = dimer_toml(1e-8, 20.0);
+    for extra in ["restitution = 0.8\nrestitution_speed = 1.0\n", "pulse = { amplitude = 0.1, duration = 2.0 }\n"] {
+        let toml = base.replace("velocity = 1.0\n", &format!("velocity = 1.0\n{extra}"));
+        let out = run(&toml);
+        assert_eq!(out.stats["adaptive_base"], "splitting4", "{extra}");
+        assert_eq!(out.stat("t_end"), 20.0);
     }
-    eprintln!("pair slope {:.3}", slope(&tols, &pe));
-    let mut de = Vec::new();
-    for &t in &tols {
-        let out = run(&dimer_toml(t, 40.0));
-        eprintln!(
-            "dimer tol {t:e}: energy error {:.3e} steps {} rejected {} landings {}",
-            out.stat("energy_error"),
-            out.stat("steps"),
-            out.stat("rejected_steps"),
-            out.stat("landings")
-        );
-        de.push(out.stat("energy_error"));
-    }
-    eprintln!("dimer slope {:.3}", slope(&tols, &de));
+    let wall = base
+        .replace("kind = \"free\"", "kind = \"wall\"")
+        .replace("velocity = 1.0\n", "velocity = 1.0\nboundary_stiffness = 1.0\n");
+    let out = run(&wall);
+    assert_eq!(out.stats["adaptive_base"], "graded6");
+    assert_eq!(out.stat("t_end"), 20.0);
+    assert!(out.stat("energy_error") < 1e-8, "{}", out.stat("energy_error"));
 }

@@ -94,13 +94,14 @@ fn adaptive_follows_its_tolerance() {
 }
 
 /// The accuracy presets keep their documented energy errors on the
-/// reference scene (docs/accuracy.md): balanced, the default, <= 1e-6.
+/// reference scene (docs/accuracy.md): balanced, the default, <= 1e-6;
+/// reference (adaptive on the graded mesh, measured 8.6e-12) <= 1e-10.
 #[test]
 fn presets_meet_their_errors() {
     let base = reference_toml()
         .replace("method = \"iterative\"\n", "")
         .replace("dt = 0.01\n", "");
-    for (preset, bound) in [("fast", 1e-3), ("balanced", 1e-6), ("reference", 1e-8)] {
+    for (preset, bound) in [("fast", 1e-3), ("balanced", 1e-6), ("reference", 1e-10)] {
         let out = run(&edit(
             &base,
             &[
