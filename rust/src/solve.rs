@@ -106,23 +106,25 @@ pub(crate) enum Stepper {
 
 impl Stepper {
     fn new(model: &Model, solver: &Solver, s: &mut State) -> Result<Stepper, RunError> {
-        Ok(if solver.method == Method::Adaptive && GradedAdaptive::takes(model) {
-            let mut a = GradedAdaptive::new(model, solver, s)?;
-            a.init(model, s);
-            Stepper::AdaptiveGraded(Box::new(a))
-        } else if solver.method == Method::Adaptive {
-            let mut a = Adaptive::new(model, solver, s);
-            a.init(model, s)?;
-            Stepper::Adaptive(Box::new(a))
-        } else if solver.method.is_graded() {
-            let mut g = Graded::new(model, solver, s)?;
-            g.init(model, s);
-            Stepper::Graded(Box::new(g))
-        } else {
-            let mut sc = Scheme::new(model, solver, solver.method, solver.dt)?;
-            sc.init(model, s);
-            Stepper::Fixed(sc)
-        })
+        Ok(
+            if solver.method == Method::Adaptive && GradedAdaptive::takes(model) {
+                let mut a = GradedAdaptive::new(model, solver, s)?;
+                a.init(model, s);
+                Stepper::AdaptiveGraded(Box::new(a))
+            } else if solver.method == Method::Adaptive {
+                let mut a = Adaptive::new(model, solver, s);
+                a.init(model, s)?;
+                Stepper::Adaptive(Box::new(a))
+            } else if solver.method.is_graded() {
+                let mut g = Graded::new(model, solver, s)?;
+                g.init(model, s);
+                Stepper::Graded(Box::new(g))
+            } else {
+                let mut sc = Scheme::new(model, solver, solver.method, solver.dt)?;
+                sc.init(model, s);
+                Stepper::Fixed(sc)
+            },
+        )
     }
     fn modal_displacement(&mut self, s: &State, q: &mut [f64]) {
         match self {

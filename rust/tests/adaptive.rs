@@ -77,7 +77,10 @@ fn assert_slope(what: &str, errors: &[f64]) {
     let p = slope(&TOLERANCES, errors);
     eprintln!(
         "{what}: errors {:?} at tolerances {TOLERANCES:?}, slope {p:.3}",
-        errors.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>()
+        errors
+            .iter()
+            .map(|e| format!("{e:.3e}"))
+            .collect::<Vec<_>>()
     );
     // an error per step would give p / (p + 1) = 0.86 for order 6
     assert!((0.9..=1.25).contains(&p), "{what}: slope {p}");
@@ -124,17 +127,25 @@ fn dimer_energy_error_follows_the_tolerance() {
 #[test]
 fn damped_and_driven_scenes_keep_the_splitting4_controller() {
     let base = dimer_toml(1e-8, 20.0);
-    for extra in ["restitution = 0.8\nrestitution_speed = 1.0\n", "pulse = { amplitude = 0.1, duration = 2.0 }\n"] {
+    for extra in [
+        "restitution = 0.8\nrestitution_speed = 1.0\n",
+        "pulse = { amplitude = 0.1, duration = 2.0 }\n",
+    ] {
         let toml = base.replace("velocity = 1.0\n", &format!("velocity = 1.0\n{extra}"));
         let out = run(&toml);
         assert_eq!(out.stats["adaptive_base"], "splitting4", "{extra}");
         assert_eq!(out.stat("t_end"), 20.0);
     }
-    let wall = base
-        .replace("kind = \"free\"", "kind = \"wall\"")
-        .replace("velocity = 1.0\n", "velocity = 1.0\nboundary_stiffness = 1.0\n");
+    let wall = base.replace("kind = \"free\"", "kind = \"wall\"").replace(
+        "velocity = 1.0\n",
+        "velocity = 1.0\nboundary_stiffness = 1.0\n",
+    );
     let out = run(&wall);
     assert_eq!(out.stats["adaptive_base"], "graded6");
     assert_eq!(out.stat("t_end"), 20.0);
-    assert!(out.stat("energy_error") < 1e-8, "{}", out.stat("energy_error"));
+    assert!(
+        out.stat("energy_error") < 1e-8,
+        "{}",
+        out.stat("energy_error")
+    );
 }
