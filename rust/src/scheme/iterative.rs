@@ -20,57 +20,59 @@ use crate::solver::Solver;
 use crate::state::{ModalState, State};
 
 /// Per-mode coefficients, LANES modes at a time: one stream through memory
-/// instead of ten. (Ten separate arrays of a power-of-two length start at the
+/// instead of eight. (Separate arrays of a power-of-two length start at the
 /// same offset within a page and evict each other from L1; interleaving them
 /// made the pass ~6x faster.)
+///
+/// The stored pair is energy-normalised, x = sqrt(M) w q~, y = sqrt(M) v~:
+/// the free rotation is then [[c, s], [-s, c]] (one sine instead of sin/w
+/// and w sin), the energy 0.5 (x^2 + y^2) needs no coefficient, and eight
+/// coefficients (64 B) a mode replace ten.
+///
+/// One chain: a, b = sqrt(M) (w alpha, beta) phi (the force's reach), gx,
+/// gy = phi / (sqrt(M) (w, 1)) (the contact sums), rx, ry = sqrt(M) (w a1,
+/// b1) phi (the pending correction, for the energy). Several chains: the
+/// same with phi = 1, each chain's phi in `chain_phi`.
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(32))]
 struct Block {
     c: f64x4,
-    sw: f64x4,
-    /// -w sin(wh)
-    nws: f64x4,
-    alpha: f64x4,
-    beta: f64x4,
-    half_m: f64x4,
-    half_mw2: f64x4,
-    /// chain 0: phi, M b1 phi, M w^2 a1 phi
-    phi: f64x4,
-    rb: f64x4,
-    ra: f64x4,
+    /// sin(wh) (undamped), or w s of the damped free flow (= ws / w)
+    s: f64x4,
+    a: f64x4,
+    b: f64x4,
+    gx: f64x4,
+    gy: f64x4,
+    rx: f64x4,
+    ry: f64x4,
 }
 
 /// The damped modes' extra coefficients (only when the boundary
-/// dissipates): the velocity's own decay, gamma M for the dissipated power
-/// gamma M v^2, and gamma M b1 phi (chain 0) for its cross term with the
-/// pending correction v = v~ + b1 f.
+/// dissipates): the velocity's own decay, gamma for the dissipated power
+/// gamma M v^2 = gamma y^2, and gamma ry (chain 0) for its cross term with
+/// the pending correction y = y~ + ry f.
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(32))]
 struct DampBlock {
     cv: f64x4,
-    gm: f64x4,
-    gb: f64x4,
-}
-
-/// Per-chain coefficients of four modes, for several chains: chain j of
-/// block b at `chain_blocks[b * chains + j]`.
-#[derive(Clone, Copy, Default)]
-#[repr(C, align(32))]
-struct ChainBlock {
-    phi: f64x4,
-    rb: f64x4,
-    ra: f64x4,
+    g: f64x4,
+    gr: f64x4,
 }
 
 pub struct Iterative {
-    /// The stored pair (q~, v~), padded to whole lanes.
+    /// The stored pair (x~, y~) (see `Block`), padded to whole lanes.
     q: Vec<f64>,
     v: Vec<f64>,
+    /// sqrt(M) w and sqrt(M) per mode: physical pair = stored / scale
+    /// (padded with 1).
+    scale_q: Vec<f64>,
+    scale_v: Vec<f64>,
     tol: f64,
     max_it: u32,
     pub stats: SolveStats,
     blocks: Vec<Block>,
-    chain_blocks: Vec<ChainBlock>,
+    /// several chains: phi of chain j for block b at `chain_phi[b * chains + j]`
+    chain_phi: Vec<f64x4>,
     /// per chain: partial sums w, t, r of a multi-chain pass, and the force
     acc: Vec<[f64x4; 3]>,
     f_splat: Vec<f64x4>,
@@ -93,15 +95,15 @@ pub struct Iterative {
     acc_t: Vec<f64>,
     acc_r: Vec<f64>,
     /// chunked sums of a single-chain pass (`scheme::parallel`)
-    partials: Partials<4>,
+    partials: Partials<6>,
     /// Boundary dissipation (empty when the boundary is undamped): per
-    /// block, and per mode gamma M and b1 for the multi-chain power.
+    /// block, and per mode gamma M for the multi-chain power.
     damp: Vec<DampBlock>,
     dblocks: Vec<(Block, DampBlock)>,
     gm: Vec<f64>,
     acc_d: f64,
     acc_g: f64,
-    partials_d: Partials<6>,
+    partials_d: Partials<8>,
     /// sum gamma M b1^2 phi^2 (chain 0), and the dissipated power at the
     /// end of the last step.
     p_const: f64,
@@ -109,60 +111,62 @@ pub struct Iterative {
 }
 
 /// The single-chain pass over some modes: the new pair, and the partial
-/// sums of phi q, phi v, the energy E' and r (see `advance_modes`).
+/// sums of phi q, phi v, x^2, y^2 and the two halves of r (see
+/// `advance_modes`). Each sum has its own accumulator: one fused
+/// multiply-add a step on each loop-carried chain.
 #[inline(always)]
 fn pass_chunk(
     q: &mut [[f64; LANES]],
     v: &mut [[f64; LANES]],
     blocks: &[Block],
     f0: f64x4,
-) -> [f64x4; 4] {
-    let (mut aw, mut at, mut ae, mut ar) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+) -> [f64x4; 6] {
+    let mut acc = [f64x4::ZERO; 6];
     for b in 0..q.len() {
         let k = &blocks[b];
-        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-        // fused multiply-adds: fewer roundings and half the operations
-        let f = f0 * k.phi;
-        let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
-        let vn = k.c.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
-        q[b] = qn.to_array();
-        v[b] = vn.to_array();
-        aw = k.phi.mul_add(qn, aw);
-        at = k.phi.mul_add(vn, at);
-        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
-        ar = k.rb.mul_add(vn, k.ra.mul_add(qn, ar));
+        let (xo, yo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let xn = k.c.mul_add(xo, k.s.mul_add(yo, k.a * f0));
+        let yn = k.c.mul_add(yo, k.s.mul_neg_add(xo, k.b * f0));
+        q[b] = xn.to_array();
+        v[b] = yn.to_array();
+        acc[0] = k.gx.mul_add(xn, acc[0]);
+        acc[1] = k.gy.mul_add(yn, acc[1]);
+        acc[2] = xn.mul_add(xn, acc[2]);
+        acc[3] = yn.mul_add(yn, acc[3]);
+        acc[4] = k.rx.mul_add(xn, acc[4]);
+        acc[5] = k.ry.mul_add(yn, acc[5]);
     }
-    [aw, at, ae, ar]
+    acc
 }
 
 /// The damped single-chain pass: as `pass_chunk` with the velocity's own
-/// decay cv, and the sums of gamma M v~^2 and gamma M b1 phi v~ for the
-/// dissipated power.
+/// decay cv, and the sums of gamma y~^2 and gamma ry y~ for the dissipated
+/// power.
 #[inline(always)]
 fn pass_chunk_damped(
     q: &mut [[f64; LANES]],
     v: &mut [[f64; LANES]],
     blocks: &[(Block, DampBlock)],
     f0: f64x4,
-) -> [f64x4; 6] {
-    let (mut aw, mut at, mut ae, mut ar) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-    let (mut ad, mut ag) = (f64x4::ZERO, f64x4::ZERO);
+) -> [f64x4; 8] {
+    let mut acc = [f64x4::ZERO; 8];
     for b in 0..q.len() {
         let (k, d) = &blocks[b];
-        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-        let f = f0 * k.phi;
-        let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
-        let vn = d.cv.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
-        q[b] = qn.to_array();
-        v[b] = vn.to_array();
-        aw = k.phi.mul_add(qn, aw);
-        at = k.phi.mul_add(vn, at);
-        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
-        ar = k.rb.mul_add(vn, k.ra.mul_add(qn, ar));
-        ad = d.gm.mul_add(vn * vn, ad);
-        ag = d.gb.mul_add(vn, ag);
+        let (xo, yo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let xn = k.c.mul_add(xo, k.s.mul_add(yo, k.a * f0));
+        let yn = d.cv.mul_add(yo, k.s.mul_neg_add(xo, k.b * f0));
+        q[b] = xn.to_array();
+        v[b] = yn.to_array();
+        acc[0] = k.gx.mul_add(xn, acc[0]);
+        acc[1] = k.gy.mul_add(yn, acc[1]);
+        acc[2] = xn.mul_add(xn, acc[2]);
+        acc[3] = yn.mul_add(yn, acc[3]);
+        acc[4] = k.rx.mul_add(xn, acc[4]);
+        acc[5] = k.ry.mul_add(yn, acc[5]);
+        acc[6] = d.g.mul_add(yn * yn, acc[6]);
+        acc[7] = d.gr.mul_add(yn, acc[7]);
     }
-    [aw, at, ae, ar, ad, ag]
+    acc
 }
 
 /// (1 - cos x)/x^2, free of cancellation.
@@ -197,25 +201,22 @@ impl Iterative {
     pub fn new(model: &Model, solver: &Solver, set: &ModalSet, h: f64) -> Self {
         let n = set.len();
         let nc = model.chains.len();
-        // Per-mode coefficients, built here and kept only as blocks.
+        // Per-mode coefficients (unnormalised), built here and kept only as
+        // blocks.
         let mut c = Vec::with_capacity(n);
-        let mut sw = Vec::with_capacity(n);
-        let mut ws = Vec::with_capacity(n);
+        let mut sn = Vec::with_capacity(n);
         let mut alpha = Vec::with_capacity(n);
         let mut beta = Vec::with_capacity(n);
-        let mut half_m = Vec::with_capacity(n);
-        let mut half_mw2 = Vec::with_capacity(n);
-        // per chain: M b1 phi_j and M w^2 a1 phi_j (closed-form energy)
-        let mut rb = vec![Vec::with_capacity(n); nc];
-        let mut ra = vec![Vec::with_capacity(n); nc];
         let mut me = Iterative {
             q: vec![0.0; padded(n)],
             v: vec![0.0; padded(n)],
+            scale_q: Vec::with_capacity(n),
+            scale_v: Vec::with_capacity(n),
             tol: solver.iteration_tolerance,
             max_it: solver.max_iterations,
             stats: SolveStats::default(),
             blocks: Vec::new(),
-            chain_blocks: Vec::new(),
+            chain_phi: Vec::new(),
             acc: vec![[f64x4::ZERO; 3]; nc],
             f_splat: vec![f64x4::ZERO; nc],
             a1: Vec::with_capacity(n),
@@ -244,9 +245,12 @@ impl Iterative {
         };
         let damped = !set.gamma.is_empty();
         let mut cv = Vec::with_capacity(if damped { n } else { 0 });
-        let mut gb = Vec::with_capacity(if damped { n } else { 0 });
+        let mut gamma = Vec::with_capacity(if damped { n } else { 0 });
         for k in 0..n {
             let (w, m) = (set.omega[k], set.mass[k]);
+            // every mode set is of sine modes on a held boundary: w > 0, so
+            // the normalisation sqrt(M) w is invertible
+            assert!(w > 0.0 && m > 0.0, "mode {k}: w = {w}, M = {m}");
             let (a1, b1) = if damped {
                 // the exact damped step (`damped`): q and v decay apart
                 let g = set.gamma[k];
@@ -254,12 +258,12 @@ impl Iterative {
                 let f = st.free;
                 c.push(f.cq);
                 cv.push(f.cv);
-                sw.push(f.s);
-                ws.push(f.ws);
+                // w s = ws / w (both w e^(-sigma h) S)
+                sn.push(w * f.s);
                 alpha.push(f.cq * st.a1 + f.s * st.b1 + st.a0);
                 beta.push(-f.ws * st.a1 + f.cv * st.b1 + st.b0);
                 me.gm.push(g * m);
-                gb.push(g * m * st.b1 * set.phi[0][k]);
+                gamma.push(g);
                 me.p_const += g * m * st.b1 * st.b1 * set.phi[0][k] * set.phi[0][k];
                 (st.a1, st.b1)
             } else {
@@ -274,20 +278,17 @@ impl Iterative {
                 let swk = h * sc;
                 let wsk = w * w * h * sc;
                 c.push(ck);
-                sw.push(swk);
-                ws.push(wsk);
+                sn.push(x.sin());
                 alpha.push(ck * a1 + swk * b1 + a0);
                 beta.push(-wsk * a1 + ck * b1 + b0);
                 (a1, b1)
             };
             me.a1.push(a1);
             me.b1.push(b1);
-            half_m.push(0.5 * m);
-            half_mw2.push(0.5 * m * w * w);
+            me.scale_q.push(m.sqrt() * w);
+            me.scale_v.push(m.sqrt());
             for j in 0..nc {
                 let p = set.phi[j][k];
-                rb[j].push(m * b1 * p);
-                ra[j].push(m * w * w * a1 * p);
                 for i in 0..nc {
                     let pp = p * set.phi[i][k];
                     me.d[(j, i)] += pp * a1;
@@ -296,48 +297,71 @@ impl Iterative {
                 }
             }
         }
-        pad(&mut c, 1.0);
-        for v in [
-            &mut sw,
-            &mut ws,
-            &mut alpha,
-            &mut beta,
-            &mut me.a1,
-            &mut me.b1,
-            &mut half_m,
-            &mut half_mw2,
-        ] {
-            pad(v, 0.0);
-        }
-        for v in me.phi.iter_mut().chain(rb.iter_mut()).chain(ra.iter_mut()) {
-            pad(v, 0.0);
-        }
-        me.blocks = (0..c.len() / LANES)
+        // one chain: its phi folded into the coefficients; several: phi = 1
+        let p0 = |k: usize| if nc == 1 { set.phi[0][k] } else { 1.0 };
+        let mode = |k: usize| {
+            let (sq, sv) = (me.scale_q[k], me.scale_v[k]);
+            let p = p0(k);
+            [
+                c[k],
+                sn[k],
+                sq * alpha[k] * p,
+                sv * beta[k] * p,
+                p / sq,
+                p / sv,
+                sq * me.a1[k] * p,
+                sv * me.b1[k] * p,
+            ]
+        };
+        let per_mode: Vec<[f64; 8]> = (0..n).map(mode).collect();
+        let nb = padded(n) / LANES;
+        me.blocks = (0..nb)
             .map(|b| {
-                let lane = |v: &[f64]| lanes(v, b);
+                // padding: inert modes (c = 1, the rest 0)
+                let lane = |i: usize| {
+                    let mut l = [if i == 0 { 1.0 } else { 0.0 }; LANES];
+                    for (j, x) in l.iter_mut().enumerate() {
+                        if let Some(m) = per_mode.get(b * LANES + j) {
+                            *x = m[i];
+                        }
+                    }
+                    f64x4::from(l)
+                };
                 Block {
-                    c: lane(&c),
-                    sw: lane(&sw),
-                    nws: -lane(&ws),
-                    alpha: lane(&alpha),
-                    beta: lane(&beta),
-                    half_m: lane(&half_m),
-                    half_mw2: lane(&half_mw2),
-                    phi: lane(&me.phi[0]),
-                    rb: lane(&rb[0]),
-                    ra: lane(&ra[0]),
+                    c: lane(0),
+                    s: lane(1),
+                    a: lane(2),
+                    b: lane(3),
+                    gx: lane(4),
+                    gy: lane(5),
+                    rx: lane(6),
+                    ry: lane(7),
                 }
             })
             .collect();
+        for v in [&mut me.a1, &mut me.b1] {
+            pad(v, 0.0);
+        }
+        for v in [&mut me.scale_q, &mut me.scale_v] {
+            pad(v, 1.0);
+        }
+        for v in me.phi.iter_mut() {
+            pad(v, 0.0);
+        }
         if damped {
+            // gamma ry of chain 0 (ry = sqrt(M) b1 phi_0)
+            let mut gr: Vec<f64> = (0..n)
+                .map(|k| gamma[k] * me.scale_v[k] * me.b1[k] * set.phi[0][k])
+                .collect();
             pad(&mut cv, 1.0);
-            pad(&mut gb, 0.0);
+            pad(&mut gr, 0.0);
+            pad(&mut gamma, 0.0);
             pad(&mut me.gm, 0.0);
-            me.damp = (0..cv.len() / LANES)
+            me.damp = (0..nb)
                 .map(|b| DampBlock {
                     cv: lanes(&cv, b),
-                    gm: lanes(&me.gm, b),
-                    gb: lanes(&gb, b),
+                    g: lanes(&gamma, b),
+                    gr: lanes(&gr, b),
                 })
                 .collect();
         }
@@ -350,16 +374,8 @@ impl Iterative {
                 .collect();
         }
         if nc > 1 {
-            me.chain_blocks = (0..me.blocks.len() * nc)
-                .map(|i| {
-                    let (b, j) = (i / nc, i % nc);
-                    let lane = |v: &[f64]| lanes(v, b);
-                    ChainBlock {
-                        phi: lane(&me.phi[j]),
-                        rb: lane(&rb[j]),
-                        ra: lane(&ra[j]),
-                    }
-                })
+            me.chain_phi = (0..nb * nc)
+                .map(|i| lanes(&me.phi[i % nc], i / nc))
                 .collect();
         }
         me
@@ -391,8 +407,8 @@ impl Iterative {
         }
         for k in 0..from.q.len() {
             let f = self.modal_force(k);
-            self.q[k] = from.q[k] - self.a1[k] * f;
-            self.v[k] = from.v[k] - self.b1[k] * f;
+            self.q[k] = (from.q[k] - self.a1[k] * f) * self.scale_q[k];
+            self.v[k] = (from.v[k] - self.b1[k] * f) * self.scale_v[k];
         }
     }
 
@@ -401,8 +417,8 @@ impl Iterative {
         for k in 0..n {
             // f_old is the force at the state's time: the last one solved
             let f = self.modal_force(k);
-            out.q[k] = self.q[k] + self.a1[k] * f;
-            out.v[k] = self.v[k] + self.b1[k] * f;
+            out.q[k] = self.q[k] / self.scale_q[k] + self.a1[k] * f;
+            out.v[k] = self.v[k] / self.scale_v[k] + self.b1[k] * f;
         }
     }
 
@@ -421,7 +437,7 @@ impl Iterative {
 
     pub fn modal_displacement(&self, _s: &State, out: &mut [f64]) {
         for (k, o) in out.iter_mut().enumerate() {
-            *o = self.q[k] + self.a1[k] * self.modal_force(k);
+            *o = self.q[k] / self.scale_q[k] + self.a1[k] * self.modal_force(k);
         }
     }
 
@@ -478,10 +494,19 @@ impl Iterative {
             for j in 0..nc {
                 f += self.f_new[j] * self.phi[j][k];
             }
-            let v = self.v[k] + self.b1[k] * f;
+            let v = self.v[k] / self.scale_v[k] + self.b1[k] * f;
             p += self.gm[k] * v * v;
         }
         p
+    }
+
+    /// The pass's sums of one chain into the per-chain accumulators; returns
+    /// the partial energy E' = (x^2 + y^2) / 2.
+    fn keep_sums(&mut self, acc: &[f64x4]) -> f64 {
+        self.acc_w[0] = acc[0].reduce_add();
+        self.acc_t[0] = acc[1].reduce_add();
+        self.acc_r[0] = acc[4].reduce_add() + acc[5].reduce_add();
+        0.5 * (acc[2].reduce_add() + acc[3].reduce_add())
     }
 
     /// `pass_single` for a damped boundary.
@@ -489,17 +514,14 @@ impl Iterative {
         let f0 = f64x4::splat(self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
-        let [aw, at, ae, ar, ad, ag] =
-            self.partials_d
-                .run(q, v, &self.dblocks[..nb], |q, v, blocks| {
-                    pass_chunk_damped(q, v, blocks, f0)
-                });
-        self.acc_w[0] = aw.reduce_add();
-        self.acc_t[0] = at.reduce_add();
-        self.acc_r[0] = ar.reduce_add();
-        self.acc_d = ad.reduce_add();
-        self.acc_g = ag.reduce_add();
-        ae.reduce_add()
+        let acc = self
+            .partials_d
+            .run(q, v, &self.dblocks[..nb], |q, v, blocks| {
+                pass_chunk_damped(q, v, blocks, f0)
+            });
+        self.acc_d = acc[6].reduce_add();
+        self.acc_g = acc[7].reduce_add();
+        self.keep_sums(&acc)
     }
 
     /// One pass for a single chain; returns the partial energy E'.
@@ -507,54 +529,56 @@ impl Iterative {
         let f0 = f64x4::splat(self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
-        let [aw, at, ae, ar] = self.partials.run(q, v, &self.blocks[..nb], |q, v, blocks| {
+        let acc = self.partials.run(q, v, &self.blocks[..nb], |q, v, blocks| {
             pass_chunk(q, v, blocks, f0)
         });
-        self.acc_w[0] = aw.reduce_add();
-        self.acc_t[0] = at.reduce_add();
-        self.acc_r[0] = ar.reduce_add();
-        ae.reduce_add()
+        self.keep_sums(&acc)
     }
 
     /// The same pass for several chains on one boundary, four modes at a
-    /// time like the single-chain pass.
+    /// time like the single-chain pass: the blocks hold phi = 1, so the
+    /// pass forms q, v and r = M (b1 v + w^2 a1 q) once per mode and each
+    /// chain adds its phi times them (one coefficient a chain).
     fn pass_multi<const DAMPED: bool>(&mut self) -> f64 {
         let nc = self.phi.len();
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.blocks[..nb];
-        let cb = &self.chain_blocks[..nb * nc];
+        let cp = &self.chain_phi[..nb * nc];
         let f_old = &self.f_splat[..nc];
         let acc = &mut self.acc[..nc];
         acc.iter_mut().for_each(|a| *a = [f64x4::ZERO; 3]);
-        let mut ae = f64x4::ZERO;
+        let (mut ax, mut ay) = (f64x4::ZERO, f64x4::ZERO);
         for b in 0..nb {
             let k = &blocks[b];
-            let chains = &cb[b * nc..(b + 1) * nc];
+            let phis = &cp[b * nc..(b + 1) * nc];
             let mut f = f64x4::ZERO;
-            for (c, fj) in chains.iter().zip(f_old) {
-                f += *fj * c.phi;
+            for (p, fj) in phis.iter().zip(f_old) {
+                f = fj.mul_add(*p, f);
             }
-            let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+            let (xo, yo) = (f64x4::from(q[b]), f64x4::from(v[b]));
             // a damped mode's velocity decays by its own factor
             let cv = if DAMPED { self.damp[b].cv } else { k.c };
-            let qn = k.c.mul_add(qo, k.sw.mul_add(vo, k.alpha * f));
-            let vn = cv.mul_add(vo, k.nws.mul_add(qo, k.beta * f));
-            q[b] = qn.to_array();
-            v[b] = vn.to_array();
-            for (c, a) in chains.iter().zip(acc.iter_mut()) {
-                a[0] += c.phi * qn;
-                a[1] += c.phi * vn;
-                a[2] += c.rb * vn + c.ra * qn;
+            let xn = k.c.mul_add(xo, k.s.mul_add(yo, k.a * f));
+            let yn = cv.mul_add(yo, k.s.mul_neg_add(xo, k.b * f));
+            q[b] = xn.to_array();
+            v[b] = yn.to_array();
+            let (qn, vn) = (k.gx * xn, k.gy * yn);
+            let r = k.rx.mul_add(xn, k.ry * yn);
+            for (p, a) in phis.iter().zip(acc.iter_mut()) {
+                a[0] = p.mul_add(qn, a[0]);
+                a[1] = p.mul_add(vn, a[1]);
+                a[2] = p.mul_add(r, a[2]);
             }
-            ae += k.half_m * vn * vn + k.half_mw2 * qn * qn;
+            ax = xn.mul_add(xn, ax);
+            ay = yn.mul_add(yn, ay);
         }
         for (j, a) in acc.iter().enumerate() {
             self.acc_w[j] = a[0].reduce_add();
             self.acc_t[j] = a[1].reduce_add();
             self.acc_r[j] = a[2].reduce_add();
         }
-        ae.reduce_add()
+        0.5 * (ax.reduce_add() + ay.reduce_add())
     }
 
     /// End-of-step boundary forces (`contact::solve_contacts`), with D the
