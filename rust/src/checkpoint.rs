@@ -15,7 +15,9 @@ use crate::solver::Solver;
 use crate::state::State;
 
 const MAGIC: &[u8; 8] = b"GRANRSCK";
-const VERSION: u32 = 1;
+// 2: the modal schemes store their pair energy-normalised (sqrt(M) w q,
+// sqrt(M) v); a version-1 pair would be read as the wrong quantity
+const VERSION: u32 = 2;
 
 /// The run's own sums, carried across a checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -314,7 +314,7 @@ impl Scheme {
     pub fn modal_displacement(&mut self, s: &State, out: &mut [f64]) {
         match &mut self.kind {
             Kind::Iterative(it) => it.modal_displacement(s, out),
-            Kind::Splitting(sp) => out.copy_from_slice(&sp.q()[..out.len()]),
+            Kind::Splitting(sp) => sp.modal_displacement(out),
             Kind::Response(r) => r.modal_displacement(out),
             Kind::Verlet(_) => {}
         }

@@ -74,28 +74,32 @@ pub fn mollifier(wh: f64) -> f64 {
 
 /// Per-mode coefficients of one stage, LANES modes at a time (one memory
 /// stream; see the note on `iterative::Block`).
+///
+/// The stored pair is energy-normalised, x = sqrt(M) w q, y = sqrt(M) v~:
+/// the drift is the rotation [[c, s], [-s, c]], the energy 0.5 (x^2 + y^2),
+/// and a stage's kick (kick/M) f phi on v is (kick f) gy on y with the
+/// stage's scalar kick length: four coefficients (32 B) a mode instead of
+/// seven. gx, gy = phi / (sqrt(M) (w, 1)) give the contact sums (phi = 1
+/// for several chains, each chain's phi in `chain_phi`).
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(32))]
 struct Block {
     c: f64x4,
-    sw: f64x4,
-    /// -w sin(w tau)
-    nws: f64x4,
-    kick: f64x4,
-    half_m: f64x4,
-    half_mw2: f64x4,
-    phi: f64x4,
+    /// sin(w tau), or w s of the damped free flow (= ws / w)
+    s: f64x4,
+    gx: f64x4,
+    gy: f64x4,
 }
 
 /// The damped modes' extra coefficients of a stage (only when the
-/// boundary dissipates): the velocity's own decay, gamma M for the
-/// dissipated power gamma M v^2 and gamma phi (chain 0) for its cross term
-/// with the pending half kick v = v~ + (tau/2M) f.
+/// boundary dissipates): the velocity's own decay, gamma for the
+/// dissipated power gamma M v^2 = gamma y^2 and gamma gy (chain 0) for its
+/// cross term with the pending half kick y = y~ + (tau/2) f gy.
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(32))]
 struct DampBlock {
     cv: f64x4,
-    gm: f64x4,
+    g: f64x4,
     gp: f64x4,
 }
 
@@ -108,6 +112,9 @@ struct Stage {
     /// stage's tau in a kick-drift-kick composition, 0 in a drift-kick-drift
     /// one (which ends on a drift).
     pending: f64,
+    /// The fused kick's length that opens the stage (its kick on v is
+    /// (kick/M) f).
+    kick: f64,
     blocks: Vec<Block>,
     /// Damped boundary: the blocks with their damping, for one chain, or
     /// the damping alone, for several (empty when undamped).
@@ -116,9 +123,13 @@ struct Stage {
 }
 
 pub struct Splitting {
-    /// The stored pair (q, v~), padded to whole lanes.
+    /// The stored pair (x, y~) (see `Block`), padded to whole lanes.
     q: Vec<f64>,
     v: Vec<f64>,
+    /// sqrt(M) w and sqrt(M) per mode: physical pair = stored / scale
+    /// (padded with 1).
+    scale_q: Vec<f64>,
+    scale_v: Vec<f64>,
     stages: Vec<Stage>,
     /// Several chains: phi of chain j for the modes of block b at
     /// `chain_phi[b * chains + j]`.
@@ -133,11 +144,10 @@ pub struct Splitting {
     acc_w: Vec<f64>,
     acc_s: Vec<f64>,
     /// chunked sums of a single-chain pass (`scheme::parallel`)
-    partials: Partials<3>,
-    /// What `retime` needs: the modes' frequencies and masses, the stage
+    partials: Partials<4>,
+    /// What `retime` needs: the modes' frequencies, the stage
     /// fractions, and the (step, previous step) the stages were built for.
     omega: Vec<f64>,
-    mass: Vec<f64>,
     fractions: Vec<f64>,
     timed: (f64, f64),
     /// Drift-kick-drift: the kicks' fractions (`fractions` then holds the
@@ -151,7 +161,7 @@ pub struct Splitting {
     cache_entries: usize,
     timed_cacheable: bool,
     spare: Option<Vec<Stage>>,
-    partials_d: Partials<5>,
+    partials_d: Partials<6>,
     /// Damped boundary: gamma M per mode, sum gamma phi^2 / M (chain 0),
     /// the pass's sums of gamma M v~^2 and gamma phi v~, and the
     /// dissipated power at the end of the last stage.
@@ -163,56 +173,58 @@ pub struct Splitting {
 }
 
 /// The damped single-chain pass: `pass_chunk` with the velocity's own
-/// decay, and the sums of gamma M v~^2 and gamma phi v~.
+/// decay, and the sums of gamma y~^2 and gamma gy y~.
 #[inline(always)]
 fn pass_chunk_damped(
     q: &mut [[f64; LANES]],
     v: &mut [[f64; LANES]],
     blocks: &[(Block, DampBlock)],
-    f0: f64x4,
-) -> [f64x4; 5] {
-    let (mut aw, mut asum, mut ae) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-    let (mut ad, mut ag) = (f64x4::ZERO, f64x4::ZERO);
+    kf: f64x4,
+) -> [f64x4; 6] {
+    let mut acc = [f64x4::ZERO; 6];
     for b in 0..q.len() {
         let (k, d) = &blocks[b];
-        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-        let vh = (k.kick * f0).mul_add(k.phi, vo);
-        let qn = k.c.mul_add(qo, k.sw * vh);
-        let vn = d.cv.mul_add(vh, k.nws * qo);
-        q[b] = qn.to_array();
-        v[b] = vn.to_array();
-        aw = k.phi.mul_add(qn, aw);
-        asum = k.phi.mul_add(vn, asum);
-        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
-        ad = d.gm.mul_add(vn * vn, ad);
-        ag = d.gp.mul_add(vn, ag);
+        let (xo, yo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let yh = kf.mul_add(k.gy, yo);
+        let xn = k.c.mul_add(xo, k.s * yh);
+        let yn = d.cv.mul_add(yh, -(k.s * xo));
+        q[b] = xn.to_array();
+        v[b] = yn.to_array();
+        acc[0] = k.gx.mul_add(xn, acc[0]);
+        acc[1] = k.gy.mul_add(yn, acc[1]);
+        acc[2] = xn.mul_add(xn, acc[2]);
+        acc[3] = yn.mul_add(yn, acc[3]);
+        acc[4] = d.g.mul_add(yn * yn, acc[4]);
+        acc[5] = d.gp.mul_add(yn, acc[5]);
     }
-    [aw, asum, ae, ad, ag]
+    acc
 }
 
-/// The single-chain pass over some modes: the new pair, and the partial
-/// sums of phi q, phi v and the energy E'.
+/// The single-chain pass over some modes (kf: the stage's kick length times
+/// the force): the new pair, and the partial sums of phi q, phi v, x^2 and
+/// y^2, each on its own accumulator.
 #[inline(always)]
 fn pass_chunk(
     q: &mut [[f64; LANES]],
     v: &mut [[f64; LANES]],
     blocks: &[Block],
-    f0: f64x4,
-) -> [f64x4; 3] {
-    let (mut aw, mut asum, mut ae) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+    kf: f64x4,
+) -> [f64x4; 4] {
+    let mut acc = [f64x4::ZERO; 4];
     for b in 0..q.len() {
         let k = &blocks[b];
-        let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-        let vh = (k.kick * f0).mul_add(k.phi, vo);
-        let qn = k.c.mul_add(qo, k.sw * vh);
-        let vn = k.c.mul_add(vh, k.nws * qo);
-        q[b] = qn.to_array();
-        v[b] = vn.to_array();
-        aw = k.phi.mul_add(qn, aw);
-        asum = k.phi.mul_add(vn, asum);
-        ae = k.half_m.mul_add(vn * vn, k.half_mw2.mul_add(qn * qn, ae));
+        let (xo, yo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+        let yh = kf.mul_add(k.gy, yo);
+        let xn = k.c.mul_add(xo, k.s * yh);
+        let yn = k.c.mul_add(yh, -(k.s * xo));
+        q[b] = xn.to_array();
+        v[b] = yn.to_array();
+        acc[0] = k.gx.mul_add(xn, acc[0]);
+        acc[1] = k.gy.mul_add(yn, acc[1]);
+        acc[2] = xn.mul_add(xn, acc[2]);
+        acc[3] = yn.mul_add(yn, acc[3]);
     }
-    [aw, asum, ae]
+    acc
 }
 
 /// Bytes the graded schemes may spend on cached stage coefficients.
@@ -255,16 +267,29 @@ impl Splitting {
             }
         }
         let mut half_m: Vec<f64> = set.mass.iter().map(|m| 0.5 * m).collect();
-        let mut half_mw2: Vec<f64> = set
-            .mass
-            .iter()
-            .zip(&set.omega)
-            .map(|(m, w)| 0.5 * m * w * w)
-            .collect();
         let mut phi = set.phi.clone();
         pad(&mut half_m, 0.0);
-        pad(&mut half_mw2, 0.0);
         phi.iter_mut().for_each(|v| pad(v, 0.0));
+        // every mode set is of sine modes on a held boundary: w > 0, so the
+        // normalisation sqrt(M) w is invertible
+        for (k, (&w, &m)) in set.omega.iter().zip(&set.mass).enumerate() {
+            assert!(w > 0.0 && m > 0.0, "mode {k}: w = {w}, M = {m}");
+        }
+        let mut scale_q: Vec<f64> = set
+            .omega
+            .iter()
+            .zip(&set.mass)
+            .map(|(w, m)| m.sqrt() * w)
+            .collect();
+        let mut scale_v: Vec<f64> = set.mass.iter().map(|m| m.sqrt()).collect();
+        pad(&mut scale_q, 1.0);
+        pad(&mut scale_v, 1.0);
+        // the contact sums' coefficients (phi = 1 for several chains)
+        let p0 = |k: usize| if nc == 1 { phi[0][k] } else { 1.0 };
+        let mut gx: Vec<f64> = (0..n).map(|k| p0(k) / scale_q[k]).collect();
+        let mut gy: Vec<f64> = (0..n).map(|k| p0(k) / scale_v[k]).collect();
+        pad(&mut gx, 0.0);
+        pad(&mut gy, 0.0);
         let stages = fractions
             .iter()
             .enumerate()
@@ -272,44 +297,27 @@ impl Splitting {
                 let tau = w * h;
                 let prev = fractions[(i + fractions.len() - 1) % fractions.len()] * h;
                 if !set.gamma.is_empty() {
-                    return damped_stage(set, tau, prev, &half_m, &half_mw2, &phi, nc);
+                    return damped_stage(set, tau, prev, &gx, &gy, nc);
                 }
                 let mut c: Vec<f64> = set.omega.iter().map(|w| (w * tau).cos()).collect();
-                // sin(w tau)/w -> tau as w -> 0
-                let mut sw: Vec<f64> = set
-                    .omega
-                    .iter()
-                    .map(|w| {
-                        if (w * tau).abs() < 1e-8 {
-                            tau
-                        } else {
-                            (w * tau).sin() / w
-                        }
-                    })
-                    .collect();
-                let mut ws: Vec<f64> = set.omega.iter().map(|w| w * (w * tau).sin()).collect();
-                let mut kick: Vec<f64> = set.mass.iter().map(|m| 0.5 * (prev + tau) / m).collect();
+                let mut sn: Vec<f64> = set.omega.iter().map(|w| (w * tau).sin()).collect();
                 pad(&mut c, 1.0);
-                for v in [&mut sw, &mut ws, &mut kick] {
-                    pad(v, 0.0);
-                }
+                pad(&mut sn, 0.0);
                 let blocks = (0..c.len() / LANES)
                     .map(|b| {
                         let lane = |v: &[f64]| lanes(v, b);
                         Block {
                             c: lane(&c),
-                            sw: lane(&sw),
-                            nws: -lane(&ws),
-                            kick: lane(&kick),
-                            half_m: lane(&half_m),
-                            half_mw2: lane(&half_mw2),
-                            phi: lane(&phi[0]),
+                            s: lane(&sn),
+                            gx: lane(&gx),
+                            gy: lane(&gy),
                         }
                     })
                     .collect();
                 Stage {
                     tau,
                     pending: tau,
+                    kick: 0.5 * (prev + tau),
                     blocks,
                     dblocks: Vec::new(),
                     damp: Vec::new(),
@@ -342,6 +350,8 @@ impl Splitting {
         Splitting {
             q: vec![0.0; half_m.len()],
             v: vec![0.0; half_m.len()],
+            scale_q,
+            scale_v,
             stages,
             chain_phi,
             acc: vec![[f64x4::ZERO; 2]; nc],
@@ -354,7 +364,6 @@ impl Splitting {
             acc_s: vec![0.0; nc],
             partials: Partials::new(padded(n) / LANES, parallel(n, threads)),
             omega: set.omega.clone(),
-            mass: set.mass.clone(),
             fractions: fractions.to_vec(),
             timed: (h, h),
             dkd_kicks: None,
@@ -456,37 +465,26 @@ impl Splitting {
             let stage = &mut rest[0];
             stage.tau = tau;
             stage.pending = if self.dkd_kicks.is_some() { 0.0 } else { tau };
+            stage.kick = kick_len;
             for (b, blk) in stage.blocks.iter_mut().enumerate() {
-                let mut kick = [0.0; LANES];
-                for (l, kl) in kick.iter_mut().enumerate() {
-                    let k = b * LANES + l;
-                    if k < n {
-                        *kl = kick_len / self.mass[k];
-                    }
-                }
-                blk.kick = f64x4::from(kick);
                 if let Some(j) = same {
                     let from = &done[j].blocks[b];
-                    (blk.c, blk.sw, blk.nws) = (from.c, from.sw, from.nws);
+                    (blk.c, blk.s) = (from.c, from.s);
                     continue;
                 }
                 let mut c = [1.0; LANES];
-                let mut sw = [0.0; LANES];
-                let mut nws = [-0.0; LANES];
+                let mut sn = [0.0; LANES];
                 for l in 0..LANES {
                     let k = b * LANES + l;
                     if k >= n {
                         break;
                     }
-                    let w = self.omega[k];
-                    let (sin, cos) = (w * tau).sin_cos();
+                    let (sin, cos) = (self.omega[k] * tau).sin_cos();
                     c[l] = cos;
-                    sw[l] = if (w * tau).abs() < 1e-8 { tau } else { sin / w };
-                    nws[l] = -(w * sin);
+                    sn[l] = sin;
                 }
                 blk.c = f64x4::from(c);
-                blk.sw = f64x4::from(sw);
-                blk.nws = f64x4::from(nws);
+                blk.s = f64x4::from(sn);
             }
         }
     }
@@ -518,22 +516,32 @@ impl Splitting {
 
     pub fn export(&self, model: &Model, s: &State, out: &mut ModalState) {
         let n = out.q.len();
-        out.q.copy_from_slice(&self.q[..n]);
-        out.v.copy_from_slice(&self.v[..n]);
-        self.convert_pending(model, s, &mut out.v, 1.0);
+        self.modal_displacement(&mut out.q);
+        for (o, (y, sv)) in out.v.iter_mut().zip(self.v.iter().zip(&self.scale_v)) {
+            *o = y / sv;
+        }
+        self.convert_pending(model, s, &mut out.v[..n], 1.0);
     }
 
     pub fn import(&mut self, model: &Model, s: &State, from: &ModalState) {
         let n = from.q.len();
-        self.q[..n].copy_from_slice(&from.q);
+        for ((x, q), sq) in self.q.iter_mut().zip(&from.q).zip(&self.scale_q) {
+            *x = q * sq;
+        }
         let mut v = std::mem::take(&mut self.v);
         v[..n].copy_from_slice(&from.v);
         self.convert_pending(model, s, &mut v, -1.0);
+        for (y, sv) in v.iter_mut().zip(&self.scale_v) {
+            *y *= sv;
+        }
         self.v = v;
     }
 
-    pub fn q(&self) -> &[f64] {
-        &self.q
+    /// Physical modal displacements, into `out`.
+    pub fn modal_displacement(&self, out: &mut [f64]) {
+        for (o, (x, sq)) in out.iter_mut().zip(self.q.iter().zip(&self.scale_q)) {
+            *o = x / sq;
+        }
     }
 
     pub fn pair(&self) -> (&[f64], &[f64]) {
@@ -565,6 +573,9 @@ impl Splitting {
         let mut v = std::mem::take(&mut self.v);
         v.fill(0.0);
         self.convert_pending(model, s, &mut v, -1.0);
+        for (y, sv) in v.iter_mut().zip(&self.scale_v) {
+            *y *= sv;
+        }
         self.v = v;
         s.w_c.fill(0.0);
         s.wdot_c.fill(0.0);
@@ -625,43 +636,50 @@ impl Splitting {
             for j in 0..nc {
                 f += self.f_old[j] * self.phi[j][k];
             }
-            let v = self.v[k] + 0.25 * tau * f / self.half_m[k];
+            let v = self.v[k] / self.scale_v[k] + 0.25 * tau * f / self.half_m[k];
             p += self.gm[k] * v * v;
         }
         p
     }
 
+    /// The pass's sums of one chain into the per-chain accumulators; returns
+    /// the partial energy E' = (x^2 + y^2) / 2.
+    fn keep_sums(&mut self, acc: &[f64x4]) -> f64 {
+        self.acc_w[0] = acc[0].reduce_add();
+        self.acc_s[0] = acc[1].reduce_add();
+        0.5 * (acc[2].reduce_add() + acc[3].reduce_add())
+    }
+
     fn pass_single_damped(&mut self, stage: usize) -> f64 {
-        let f0 = f64x4::splat(self.f_old[0]);
+        let kf = f64x4::splat(self.stages[stage].kick * self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].dblocks[..nb];
-        let [aw, asum, ae, ad, ag] = self.partials_d.run(q, v, blocks, |q, v, blocks| {
-            pass_chunk_damped(q, v, blocks, f0)
+        let acc = self.partials_d.run(q, v, blocks, |q, v, blocks| {
+            pass_chunk_damped(q, v, blocks, kf)
         });
-        self.acc_w[0] = aw.reduce_add();
-        self.acc_s[0] = asum.reduce_add();
-        self.acc_d = ad.reduce_add();
-        self.acc_g = ag.reduce_add();
-        ae.reduce_add()
+        self.acc_d = acc[4].reduce_add();
+        self.acc_g = acc[5].reduce_add();
+        self.keep_sums(&acc)
     }
 
     fn pass_single(&mut self, stage: usize) -> f64 {
-        let f0 = f64x4::splat(self.f_old[0]);
+        let kf = f64x4::splat(self.stages[stage].kick * self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].blocks[..nb];
-        let [aw, asum, ae] = self
+        let acc = self
             .partials
-            .run(q, v, blocks, |q, v, blocks| pass_chunk(q, v, blocks, f0));
-        self.acc_w[0] = aw.reduce_add();
-        self.acc_s[0] = asum.reduce_add();
-        ae.reduce_add()
+            .run(q, v, blocks, |q, v, blocks| pass_chunk(q, v, blocks, kf));
+        self.keep_sums(&acc)
     }
 
-    /// The same pass for several chains, four modes at a time.
+    /// The same pass for several chains, four modes at a time: the blocks
+    /// hold phi = 1, so the pass forms q, v once per mode and each chain
+    /// adds its phi times them.
     fn pass_multi<const DAMPED: bool>(&mut self, stage: usize) -> f64 {
         let nc = self.phi.len();
+        let kick = f64x4::splat(self.stages[stage].kick);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].blocks[..nb];
@@ -669,82 +687,72 @@ impl Splitting {
         let f_old = &self.f_splat[..nc];
         let acc = &mut self.acc[..nc];
         acc.iter_mut().for_each(|a| *a = [f64x4::ZERO; 2]);
-        let mut ae = f64x4::ZERO;
+        let (mut ax, mut ay) = (f64x4::ZERO, f64x4::ZERO);
         for b in 0..nb {
             let k = &blocks[b];
             let phis = &cp[b * nc..(b + 1) * nc];
             let mut f = f64x4::ZERO;
             for (p, fj) in phis.iter().zip(f_old) {
-                f += *fj * *p;
+                f = fj.mul_add(*p, f);
             }
-            let (qo, vo) = (f64x4::from(q[b]), f64x4::from(v[b]));
-            let vh = k.kick.mul_add(f, vo);
+            let (xo, yo) = (f64x4::from(q[b]), f64x4::from(v[b]));
+            let yh = (kick * f).mul_add(k.gy, yo);
             // a damped mode's velocity decays by its own factor
             let cv = if DAMPED {
                 self.stages[stage].damp[b].cv
             } else {
                 k.c
             };
-            let qn = k.c.mul_add(qo, k.sw * vh);
-            let vn = cv.mul_add(vh, k.nws * qo);
-            q[b] = qn.to_array();
-            v[b] = vn.to_array();
+            let xn = k.c.mul_add(xo, k.s * yh);
+            let yn = cv.mul_add(yh, -(k.s * xo));
+            q[b] = xn.to_array();
+            v[b] = yn.to_array();
+            let (qn, vn) = (k.gx * xn, k.gy * yn);
             for (p, a) in phis.iter().zip(acc.iter_mut()) {
-                a[0] += *p * qn;
-                a[1] += *p * vn;
+                a[0] = p.mul_add(qn, a[0]);
+                a[1] = p.mul_add(vn, a[1]);
             }
-            ae += k.half_m * vn * vn + k.half_mw2 * qn * qn;
+            ax = xn.mul_add(xn, ax);
+            ay = yn.mul_add(yn, ay);
         }
         for (j, a) in acc.iter().enumerate() {
             self.acc_w[j] = a[0].reduce_add();
             self.acc_s[j] = a[1].reduce_add();
         }
-        ae.reduce_add()
+        0.5 * (ax.reduce_add() + ay.reduce_add())
     }
 }
 
 /// One stage of a damped boundary: the modes' exact damped free flow over
 /// tau (`damped::free_flow`; tau < 0 in Yoshida's middle stage, where the
 /// flow grows by e^(zeta w |tau|)).
-fn damped_stage(
-    set: &ModalSet,
-    tau: f64,
-    prev: f64,
-    half_m: &[f64],
-    half_mw2: &[f64],
-    phi: &[Vec<f64>],
-    nc: usize,
-) -> Stage {
+fn damped_stage(set: &ModalSet, tau: f64, prev: f64, gx: &[f64], gy: &[f64], nc: usize) -> Stage {
     let n = set.len();
-    let (mut c, mut cv, mut sw, mut ws) = (
-        Vec::with_capacity(n),
+    let (mut c, mut cv, mut sn) = (
         Vec::with_capacity(n),
         Vec::with_capacity(n),
         Vec::with_capacity(n),
     );
     for k in 0..n {
-        let f = super::damped::free_flow(set.omega[k], set.gamma[k], tau);
+        let w = set.omega[k];
+        let f = super::damped::free_flow(w, set.gamma[k], tau);
         c.push(f.cq);
         cv.push(f.cv);
-        sw.push(f.s);
-        ws.push(f.ws);
+        // w s = ws / w (both w e^(-sigma tau) S)
+        sn.push(w * f.s);
     }
-    let mut kick: Vec<f64> = set.mass.iter().map(|m| 0.5 * (prev + tau) / m).collect();
-    let mut gm: Vec<f64> = set
-        .gamma
-        .iter()
-        .zip(&set.mass)
-        .map(|(g, m)| g * m)
-        .collect();
+    let mut g = set.gamma.clone();
+    // gamma gy of chain 0 (gy = phi_0 / sqrt(M) for one chain)
     let mut gp: Vec<f64> = set
         .gamma
         .iter()
         .zip(&set.phi[0])
-        .map(|(g, p)| g * p)
+        .zip(&set.mass)
+        .map(|((g, p), m)| g * p / m.sqrt())
         .collect();
     pad(&mut c, 1.0);
     pad(&mut cv, 1.0);
-    for v in [&mut sw, &mut ws, &mut kick, &mut gm, &mut gp] {
+    for v in [&mut sn, &mut g, &mut gp] {
         pad(v, 0.0);
     }
     let nb = c.len() / LANES;
@@ -753,19 +761,16 @@ fn damped_stage(
             let lane = |v: &[f64]| lanes(v, b);
             Block {
                 c: lane(&c),
-                sw: lane(&sw),
-                nws: -lane(&ws),
-                kick: lane(&kick),
-                half_m: lane(half_m),
-                half_mw2: lane(half_mw2),
-                phi: lane(&phi[0]),
+                s: lane(&sn),
+                gx: lane(gx),
+                gy: lane(gy),
             }
         })
         .collect();
     let damp: Vec<DampBlock> = (0..nb)
         .map(|b| DampBlock {
             cv: lanes(&cv, b),
-            gm: lanes(&gm, b),
+            g: lanes(&g, b),
             gp: lanes(&gp, b),
         })
         .collect();
@@ -777,6 +782,7 @@ fn damped_stage(
     Stage {
         tau,
         pending: tau,
+        kick: 0.5 * (prev + tau),
         blocks,
         dblocks,
         damp,
