@@ -32,12 +32,12 @@ three stages) at the same N and the hardware bound of the chain step (see
 this scene; the agreement line checks the final chain energy.
 
 The threads table (--only-threads-table, or with everything else): the
-iterative membrane pass without folding at 256 x 256 counts (16,384 kept
+membrane passes without folding at 256 x 256 counts (16,384 kept
 modes, one chunk: never split) and 1024 x 1024 (262,144: split over
-solver.threads), on 1 and 2 threads, ns per mode-step from
-stats["wall_seconds"], best of --repeat, beside the bytes the pass moves per
-mode-step (ten coefficients read, the pair read and written: 112 B) and the
-bandwidth that implies.
+solver.threads), iterative and splitting, on 1 and 2 threads, ns per
+mode-step from stats["wall_seconds"], best of --repeat, beside the bytes the
+pass moves per mode-step (iterative: eight coefficients read, the pair read
+and written, 96 B; splitting: four, 64 B) and the bandwidth that implies.
 
     python benchmarks/bench_schemes.py [--t-end 30] [--dt 0.01] [--modes 256 256]
                                        [--json out.json]
@@ -276,33 +276,46 @@ def chain_table(args):
 # ----------------------------------------------------------------------------
 
 
-PASS_BYTES = 112  # per mode-step: 10 coefficients + (q, v) read and written
+# Bytes a pass moves per mode (and stage): its coefficients read, the modal
+# pair (x, y) read and written (16 + 16 B). The pair is energy-normalised
+# (x = sqrt(M) w q, y = sqrt(M) v), so the rotation is [[c, s], [-s, c]] and
+# the energy (x^2 + y^2)/2: iterative 8 coefficients (c, s, the force's reach
+# a, b, the contact sums gx, gy, the pending correction rx, ry), splitting 4
+# (c, s, gx, gy; the kick is the stage's scalar length times gy).
+PASS_BYTES = {"iterative": 8 * 8 + 32, "splitting": 4 * 8 + 32}
 
 
 def threads_table(args):
-    """ns per mode-step of the iterative pass at 16,384 and 262,144 modes, on
-    1 and 2 threads (solver.threads), in one run."""
+    """ns per mode-step of the iterative and splitting passes at 16,384 and
+    262,144 modes, on 1 and 2 threads (solver.threads), in one run."""
     rows = []
-    for counts, t_end in ((256, 20.0), (1024, 5.0)):
-        per = {}
-        for threads in (1, 2):
-            scene = membrane_scene("iterative", t_end, 0.01, (counts, counts))
-            scene["solver"]["threads"] = threads
-            b = best_of(args.repeat, run_granrs, scene)
-            st = b["result"]
-            ns = b["engine_s"] / (st["steps"] * st["modes"]) * 1e9
-            per[threads] = ns
-            rows.append({"modes": int(st["modes"]), "threads": threads, "ns_per_mode_step": ns})
-        n = int(st["modes"])
-        print(
-            f"iterative pass, {n:>7d} modes: 1 thread {per[1]:.2f} ns/mode-step "
-            f"({PASS_BYTES / per[1]:.0f} GB/s), 2 threads {per[2]:.2f} "
-            f"({PASS_BYTES / per[2]:.0f} GB/s): x{per[1] / per[2]:.2f} on 2 threads"
-        )
+    for method in ("iterative", "splitting"):
+        for counts, t_end in ((256, 20.0), (1024, 5.0)):
+            per = {}
+            for threads in (1, 2):
+                scene = membrane_scene(method, t_end, 0.01, (counts, counts))
+                scene["solver"]["threads"] = threads
+                if method != "iterative":
+                    del scene["solver"]["iteration_tolerance"]
+                b = best_of(args.repeat, run_granrs, scene)
+                st = b["result"]
+                ns = b["engine_s"] / (st["steps"] * st["modes"]) * 1e9
+                per[threads] = ns
+                rows.append(
+                    {"method": method, "modes": int(st["modes"]), "threads": threads, "ns_per_mode_step": ns}
+                )
+            n = int(st["modes"])
+            pb = PASS_BYTES[method]
+            print(
+                f"{method:<9} pass, {n:>7d} modes: 1 thread {per[1]:.2f} ns/mode-step "
+                f"({pb / per[1]:.0f} GB/s), 2 threads {per[2]:.2f} "
+                f"({pb / per[2]:.0f} GB/s): x{per[1] / per[2]:.2f} on 2 threads"
+            )
     print(
-        f"  bytes a mode-step: {PASS_BYTES} (16,384 modes: 1.8 MB, inside one core's 2 MB L2; "
-        "262,144: 29 MB, in L3); the arithmetic (16 vector operations per 4 modes, "
-        "2 FMA ports x 4 lanes at 2 GHz) bounds it at 0.25 ns"
+        f"  bytes a mode-step: iterative {PASS_BYTES['iterative']}, splitting {PASS_BYTES['splitting']} "
+        "(16,384 modes: 1.6 / 1.0 MB, inside one core's 2 MB L2; 262,144: 25 / 17 MB, in L3); "
+        "the arithmetic (iterative 14 f64x4 operations per 4 modes, splitting 10, "
+        "on 2 FMA ports at 2 GHz) bounds it at 0.88 / 0.63 ns"
     )
     return rows
 

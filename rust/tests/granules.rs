@@ -4,7 +4,10 @@
 //! bit-identical to the per-contact loops (kept here as they were); the
 //! energies are sums in another order and must agree to 1e-13 relative.
 //! Modal scenes are checked against values the per-contact loops produced
-//! (the same scenes, run before the change).
+//! (the same scenes, run before the change), to 1e-13 relative: they also
+//! bound the rounding of the energy-normalised modal pair (x = sqrt(M) w q,
+//! y = sqrt(M) v), which replaced the physical one later (measured: at most
+//! 4e-15 relative on these values, 2e-15 on the energy errors).
 
 mod common;
 
