@@ -301,9 +301,7 @@ def threads_table(args):
                 st = b["result"]
                 ns = b["engine_s"] / (st["steps"] * st["modes"]) * 1e9
                 per[threads] = ns
-                rows.append(
-                    {"method": method, "modes": int(st["modes"]), "threads": threads, "ns_per_mode_step": ns}
-                )
+                rows.append({"method": method, "modes": int(st["modes"]), "threads": threads, "ns_per_mode_step": ns})
             n = int(st["modes"])
             pb = PASS_BYTES[method]
             print(
