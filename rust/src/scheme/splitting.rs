@@ -660,14 +660,17 @@ impl Splitting {
                 self.q[k] = q;
                 self.v[k] = v;
             } else {
-                self.q[k] = fallback.q[k];
+                // the stored pair is normalised (`Block`)
+                self.q[k] = fallback.q[k] * self.scale_q[k];
                 self.v[k] = 0.0;
             }
         }
         self.f_old.copy_from_slice(forces);
+        let mut q = vec![0.0; n];
+        self.modal_displacement(&mut q);
         self.phi
             .iter()
-            .map(|p| p.iter().zip(&self.q).map(|(p, q)| p * q).sum())
+            .map(|p| p.iter().zip(&q).map(|(p, q)| p * q).sum())
             .collect()
     }
 
