@@ -29,19 +29,23 @@ pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
     let nc = model.chains.len() as f64;
     // the set: omega, mass, index, phi per chain
     let set_bytes = n * (3.0 + nc) * F64;
+    // the energy-normalised pair (`scheme::iterative`, `scheme::splitting`):
+    // its two scale factors a mode besides the coefficients
+    let several = if nc > 1.0 { nc } else { 0.0 };
     let per_mode = match solver.method {
-        // 10 coefficients a mode, 3 more per chain with several chains, the
-        // correction pair and the participations
-        Method::Iterative => (10.0 + 3.0 * nc + 2.0 + nc + 2.0) * F64,
-        Method::Splitting => (7.0 + nc + 4.0) * F64,
-        Method::Splitting4 => (3.0 * 7.0 + nc + 4.0) * F64,
+        // 8 coefficients a mode, one more per chain with several chains, the
+        // correction pair, the participations and the scales
+        Method::Iterative => (8.0 + several + 2.0 + nc + 2.0 + 2.0) * F64,
+        // 4 coefficients a mode and stage
+        Method::Splitting => (4.0 + nc + 6.0) * F64,
+        Method::Splitting4 => (3.0 * 4.0 + nc + 6.0) * F64,
         // a few ladder levels of splitting4 are live in a run, each with its
         // own modal pair, plus the physical snapshots the controller keeps
         Method::Adaptive => 8.0 * (3.0 * 7.0 + nc + 4.0) * F64 + 6.0 * F64,
         // one set of stage coefficients (rebuilt for each step length) and
         // the pair saved at the start of a trial step
-        Method::Graded4 => (5.0 * 7.0 + nc + 6.0) * F64,
-        Method::Graded6 => (7.0 * 7.0 + nc + 6.0) * F64,
+        Method::Graded4 => (5.0 * 4.0 + nc + 8.0) * F64,
+        Method::Graded6 => (7.0 * 4.0 + nc + 8.0) * F64,
     };
     set_bytes + n * per_mode
 }
