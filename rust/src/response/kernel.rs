@@ -946,6 +946,49 @@ fn mode_coefficients(w: f64, mass: f64, dt: f64) -> ModeCoefficients {
     }
 }
 
+/// The participation products phi_i phi_j of every mode and unordered
+/// contact pair, [mode][pair].
+fn pair_weights(set: &ModalSet, pairs: &[(usize, usize)]) -> Vec<f64> {
+    (0..set.len())
+        .flat_map(|k| {
+            pairs
+                .iter()
+                .map(move |&(i, j)| set.phi[i][k] * set.phi[j][k])
+        })
+        .collect()
+}
+
+/// A modal kernel from its blocks of steps, each block laid out
+/// [pair][H, G, Q][step in block].
+fn from_blocks(
+    parts: &[Vec<f64>],
+    pairs: &[(usize, usize)],
+    block: usize,
+    modes: usize,
+    steps: usize,
+    dt: f64,
+) -> FohKernel {
+    let nc = pairs.iter().map(|&(_, j)| j + 1).max().unwrap_or(0);
+    let len = steps + 1;
+    let mut kernel = FohKernel::empty(nc, steps, dt);
+    for (p, &(i, j)) in pairs.iter().enumerate() {
+        let mut h = Vec::with_capacity(len);
+        let mut g = Vec::with_capacity(len);
+        let mut q = Vec::with_capacity(len);
+        for (b, part) in parts.iter().enumerate() {
+            let bl = block.min(len - b * block);
+            let base = p * 3 * bl;
+            h.extend_from_slice(&part[base..base + bl]);
+            g.extend_from_slice(&part[base + bl..base + 2 * bl]);
+            q.extend_from_slice(&part[base + 2 * bl..base + 3 * bl]);
+        }
+        kernel.set_pair(i, j, h, g, q);
+    }
+    kernel.images = modes;
+    kernel.error_estimate = 0.0;
+    kernel
+}
+
 /// FOH coefficients of a modal boundary: h_ij = sum_k phi_k(p_i) phi_k(p_j)
 /// sin(w_k t)/(M_k w_k), summed mode by mode in closed form. O(modes *
 /// steps), in parallel over blocks of steps; within a block the phases
@@ -963,13 +1006,7 @@ pub fn modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
         .map(|k| mode_coefficients(set.omega[k], set.mass[k], dt))
         .collect();
     // participation products phi_i phi_j per mode and pair
-    let weights: Vec<f64> = (0..n)
-        .flat_map(|k| {
-            pairs
-                .iter()
-                .map(move |&(i, j)| set.phi[i][k] * set.phi[j][k])
-        })
-        .collect();
+    let weights = pair_weights(set, &pairs);
     const BLOCK: usize = 64;
     let len = steps + 1;
     let blocks: Vec<usize> = (0..len.div_ceil(BLOCK)).collect();
@@ -1025,23 +1062,7 @@ pub fn modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
             out
         })
         .collect();
-    let mut kernel = FohKernel::empty(nc, steps, dt);
-    for (p, &(i, j)) in pairs.iter().enumerate() {
-        let mut h = Vec::with_capacity(len);
-        let mut g = Vec::with_capacity(len);
-        let mut q = Vec::with_capacity(len);
-        for (b, part) in parts.iter().enumerate() {
-            let bl = BLOCK.min(len - b * BLOCK);
-            let base = p * 3 * bl;
-            h.extend_from_slice(&part[base..base + bl]);
-            g.extend_from_slice(&part[base + bl..base + 2 * bl]);
-            q.extend_from_slice(&part[base + 2 * bl..base + 3 * bl]);
-        }
-        kernel.set_pair(i, j, h, g, q);
-    }
-    kernel.images = n;
-    kernel.error_estimate = 0.0;
-    kernel
+    from_blocks(&parts, &pairs, BLOCK, n, steps, dt)
 }
 
 /// One damped mode's FOH sequences, from its exact step (`damped_step`,
@@ -1177,13 +1198,7 @@ fn damped_modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
     let modes: Vec<DampedMode> = (0..n)
         .map(|k| DampedMode::new(set.omega[k], set.gamma[k], set.mass[k], dt))
         .collect();
-    let weights: Vec<f64> = (0..n)
-        .flat_map(|k| {
-            pairs
-                .iter()
-                .map(move |&(i, j)| set.phi[i][k] * set.phi[j][k])
-        })
-        .collect();
+    let weights = pair_weights(set, &pairs);
     const BLOCK: usize = 256;
     let len = steps + 1;
     let blocks: Vec<usize> = (0..len.div_ceil(BLOCK)).collect();
@@ -1238,23 +1253,7 @@ fn damped_modal_kernel(set: &ModalSet, dt: f64, steps: usize) -> FohKernel {
             out
         })
         .collect();
-    let mut kernel = FohKernel::empty(nc, steps, dt);
-    for (p, &(i, j)) in pairs.iter().enumerate() {
-        let mut h = Vec::with_capacity(len);
-        let mut g = Vec::with_capacity(len);
-        let mut q = Vec::with_capacity(len);
-        for (b, part) in parts.iter().enumerate() {
-            let bl = BLOCK.min(len - b * BLOCK);
-            let base = p * 3 * bl;
-            h.extend_from_slice(&part[base..base + bl]);
-            g.extend_from_slice(&part[base + bl..base + 2 * bl]);
-            q.extend_from_slice(&part[base + 2 * bl..base + 3 * bl]);
-        }
-        kernel.set_pair(i, j, h, g, q);
-    }
-    kernel.images = n;
-    kernel.error_estimate = 0.0;
-    kernel
+    from_blocks(&parts, &pairs, BLOCK, n, steps, dt)
 }
 
 #[cfg(test)]
@@ -1684,18 +1683,11 @@ mod tests {
         }
     }
 
-    #[test]
-    fn damped_modal_kernel_repeats_the_damped_iterative_run() {
-        // The iterative scheme steps every damped mode exactly under the
-        // piecewise-linear force (`scheme::damped`); the damped kernel holds
-        // the same integrals, so the contact displacement and velocity of
-        // that run follow from its forces by convolution, to rounding. The
-        // exact work of the force is the boundary's stored energy plus what
-        // it dissipated: the run's trapezoid sum of the dissipated power
-        // matches it to that sum's own O(dt^2) error. Rayleigh damping
-        // makes the low modes light (zeta ~ 0.1) and the highest
-        // overdamped (zeta up to ~1.5).
-        let toml = r#"
+    /// Two chains on a 40 x 30 membrane (24 x 20 modes), every step
+    /// recorded: the scene the modal kernels are checked on against runs;
+    /// `extra` goes into the boundary table.
+    fn two_chain_membrane(extra: &str) -> String {
+        r#"
 units = "scaled"
 t_end = 20.0
 [boundary]
@@ -1707,7 +1699,6 @@ foundation = 0.001
 modes = [24, 20]
 load = "disk"
 patch_radius = 2.0
-rayleigh = [0.02, 1.0]
 [[chains]]
 kind = "dimer"
 granules = 6
@@ -1728,8 +1719,26 @@ every = 1
 energy = true
 interface = true
 granules = false
-"#;
-        let scene = crate::Scene::from_toml_str(toml).unwrap();
+"#
+        .replace(
+            "patch_radius = 2.0\n",
+            &format!("patch_radius = 2.0\n{extra}"),
+        )
+    }
+
+    #[test]
+    fn damped_modal_kernel_repeats_the_damped_iterative_run() {
+        // The iterative scheme steps every damped mode exactly under the
+        // piecewise-linear force (`scheme::damped`); the damped kernel holds
+        // the same integrals, so the contact displacement and velocity of
+        // that run follow from its forces by convolution, to rounding. The
+        // exact work of the force is the boundary's stored energy plus what
+        // it dissipated: the run's trapezoid sum of the dissipated power
+        // matches it to that sum's own O(dt^2) error. Rayleigh damping
+        // makes the low modes light (zeta ~ 0.1) and the highest
+        // overdamped (zeta up to ~1.5).
+        let toml = two_chain_membrane("rayleigh = [0.02, 1.0]\n");
+        let scene = crate::Scene::from_toml_str(&toml).unwrap();
         let (model, solver) = crate::compile(&scene).unwrap();
         let crate::model::BoundaryModel::Modal(set) = &model.boundary else {
             panic!("modal boundary expected")
@@ -1823,40 +1832,8 @@ granules = false
         // velocity of that run, and its boundary energy (= the work of the
         // force), follow from its recorded forces by convolution, to rounding.
         // Two chains, so that the cross terms h_01 count too.
-        let toml = r#"
-units = "scaled"
-t_end = 20.0
-[boundary]
-kind = "membrane"
-size = [40.0, 30.0]
-density = 0.1
-tension = 0.1
-foundation = 0.001
-modes = [24, 20]
-load = "disk"
-patch_radius = 2.0
-[[chains]]
-kind = "dimer"
-granules = 6
-mass_ratio = 0.5
-at = [13.0, 14.0]
-velocity = 1.0
-[[chains]]
-kind = "homogeneous"
-granules = 4
-at = [25.0, 17.0]
-velocity = 0.7
-[solver]
-method = "iterative"
-dt = 0.02
-iteration_tolerance = 1e-14
-[output]
-every = 1
-energy = true
-interface = true
-granules = false
-"#;
-        let scene = crate::Scene::from_toml_str(toml).unwrap();
+        let toml = two_chain_membrane("");
+        let scene = crate::Scene::from_toml_str(&toml).unwrap();
         let (model, solver) = crate::compile(&scene).unwrap();
         let crate::model::BoundaryModel::Modal(set) = &model.boundary else {
             panic!("modal boundary expected")
