@@ -1726,6 +1726,52 @@ granules = false
         )
     }
 
+    /// Run a two-chain membrane scene with the iterative scheme and convolve
+    /// its recorded forces with the modal kernel of its own modes: the
+    /// contact displacement and velocity must repeat the run's to rounding
+    /// (1e-13 of their peaks). Returns the model, the run, and the exact
+    /// work of the forces at every step.
+    fn kernel_repeats_run(toml: &str) -> (crate::Model, crate::Output, Vec<f64>) {
+        let scene = crate::Scene::from_toml_str(toml).unwrap();
+        let (model, solver) = crate::compile(&scene).unwrap();
+        let crate::model::BoundaryModel::Modal(set) = &model.boundary else {
+            panic!("modal boundary expected")
+        };
+        let out = crate::run(&model, &solver, &mut crate::Silent).unwrap();
+        let iface = out.table("interface").unwrap();
+        let (force, wc, wv) = (
+            iface.f64("force").unwrap(),
+            iface.f64("w_contact").unwrap(),
+            iface.f64("w_velocity").unwrap(),
+        );
+        let nc = 2;
+        let steps = solver.steps as usize;
+        let pick =
+            |col: &[f64], c: usize| -> Vec<f64> { (0..=steps).map(|n| col[n * nc + c]).collect() };
+        let f: Vec<Vec<f64>> = (0..nc).map(|c| pick(force, c)).collect();
+        assert!(
+            f.iter().all(|fc| fc[0] == 0.0)
+                && f[0].iter().any(|&x| x > 0.0)
+                && f[1].iter().any(|&x| x > 0.0)
+        );
+        let k = modal_kernel(set, solver.dt, steps);
+        let (w, wd, work) = convolve(&k, &f);
+        let rel = |a: &[f64], b: &[f64]| {
+            let top = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+                / top
+        };
+        for c in 0..nc {
+            let (dw, dv) = (rel(&w[c], &pick(wc, c)), rel(&wd[c], &pick(wv, c)));
+            println!("chain {c}: max |w - w_run| / max|w| = {dw:.1e}, velocity {dv:.1e}");
+            assert!(dw < 1e-13 && dv < 1e-13, "chain {c}: {dw:e} {dv:e}");
+        }
+        (model, out, work)
+    }
+
     #[test]
     fn damped_modal_kernel_repeats_the_damped_iterative_run() {
         // The iterative scheme steps every damped mode exactly under the
@@ -1737,57 +1783,27 @@ granules = false
         // matches it to that sum's own O(dt^2) error. Rayleigh damping
         // makes the low modes light (zeta ~ 0.1) and the highest
         // overdamped (zeta up to ~1.5).
-        let toml = two_chain_membrane("rayleigh = [0.02, 1.0]\n");
-        let scene = crate::Scene::from_toml_str(&toml).unwrap();
-        let (model, solver) = crate::compile(&scene).unwrap();
+        let (model, out, work) =
+            kernel_repeats_run(&two_chain_membrane("rayleigh = [0.02, 1.0]\n"));
         let crate::model::BoundaryModel::Modal(set) = &model.boundary else {
-            panic!("modal boundary expected")
+            unreachable!()
         };
         let zeta_max = (0..set.len())
             .map(|k| set.gamma[k] / (2.0 * set.omega[k]))
             .fold(0.0, f64::max);
         assert!(zeta_max > 1.0, "{zeta_max}");
-        let out = crate::run(&model, &solver, &mut crate::Silent).unwrap();
-        let iface = out.table("interface").unwrap();
-        let (force, wc, wv) = (
-            iface.f64("force").unwrap(),
-            iface.f64("w_contact").unwrap(),
-            iface.f64("w_velocity").unwrap(),
-        );
         let energy = out.table("energy").unwrap();
         let (eb, diss) = (
             energy.f64("boundary").unwrap(),
             energy.f64("dissipated").unwrap(),
         );
-        let nc = 2;
-        let steps = solver.steps as usize;
-        let pick =
-            |col: &[f64], c: usize| -> Vec<f64> { (0..=steps).map(|n| col[n * nc + c]).collect() };
-        let f: Vec<Vec<f64>> = (0..nc).map(|c| pick(force, c)).collect();
-        let k = modal_kernel(set, solver.dt, steps);
-        let (w, wd, work) = convolve(&k, &f);
-        for c in 0..nc {
-            let (rw, rv) = (pick(wc, c), pick(wv, c));
-            let sw = rw.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            let sv = rv.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            let dw = (0..=steps)
-                .map(|n| (w[c][n] - rw[n]).abs())
-                .fold(0.0, f64::max)
-                / sw;
-            let dv = (0..=steps)
-                .map(|n| (wd[c][n] - rv[n]).abs())
-                .fold(0.0, f64::max)
-                / sv;
-            println!("damped, chain {c}: max |w - w_run| / max|w| = {dw:.1e}, velocity {dv:.1e}");
-            assert!(dw < 1e-13 && dv < 1e-13, "chain {c}: {dw:e} {dv:e}");
-        }
         let se = work.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        let de = (0..=steps)
+        let de = (0..work.len())
             .map(|n| (work[n] - eb[n] - diss[n]).abs())
             .fold(0.0, f64::max)
             / se;
         println!("exact work vs stored + dissipated (trapezoid): {de:.1e}, zeta_max {zeta_max:.2}");
-        assert!(de < 1e-3 && diss[steps] > 0.05 * se, "{de:e}");
+        assert!(de < 1e-3 && diss[work.len() - 1] > 0.05 * se, "{de:e}");
     }
 
     /// w_i(t_n), w'_i(t_n), the exact work, from the kernel and a force history
@@ -1832,49 +1848,10 @@ granules = false
         // velocity of that run, and its boundary energy (= the work of the
         // force), follow from its recorded forces by convolution, to rounding.
         // Two chains, so that the cross terms h_01 count too.
-        let toml = two_chain_membrane("");
-        let scene = crate::Scene::from_toml_str(&toml).unwrap();
-        let (model, solver) = crate::compile(&scene).unwrap();
-        let crate::model::BoundaryModel::Modal(set) = &model.boundary else {
-            panic!("modal boundary expected")
-        };
-        let out = crate::run(&model, &solver, &mut crate::Silent).unwrap();
-        let iface = out.table("interface").unwrap();
-        let (force, wc, wv) = (
-            iface.f64("force").unwrap(),
-            iface.f64("w_contact").unwrap(),
-            iface.f64("w_velocity").unwrap(),
-        );
+        let (_, out, work) = kernel_repeats_run(&two_chain_membrane(""));
         let eb = out.table("energy").unwrap().f64("boundary").unwrap();
-        let nc = 2;
-        let steps = solver.steps as usize;
-        let pick =
-            |col: &[f64], c: usize| -> Vec<f64> { (0..=steps).map(|n| col[n * nc + c]).collect() };
-        let f: Vec<Vec<f64>> = (0..nc).map(|c| pick(force, c)).collect();
-        assert!(
-            f.iter().all(|fc| fc[0] == 0.0)
-                && f[0].iter().any(|&x| x > 0.0)
-                && f[1].iter().any(|&x| x > 0.0)
-        );
-        let k = modal_kernel(set, solver.dt, steps);
-        let (w, wd, work) = convolve(&k, &f);
-        for c in 0..nc {
-            let (rw, rv) = (pick(wc, c), pick(wv, c));
-            let sw = rw.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            let sv = rv.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            let dw = (0..=steps)
-                .map(|n| (w[c][n] - rw[n]).abs())
-                .fold(0.0, f64::max)
-                / sw;
-            let dv = (0..=steps)
-                .map(|n| (wd[c][n] - rv[n]).abs())
-                .fold(0.0, f64::max)
-                / sv;
-            println!("chain {c}: max |w - w_run| / max|w| = {dw:.1e}, velocity {dv:.1e}");
-            assert!(dw < 1e-13 && dv < 1e-13, "chain {c}: {dw:e} {dv:e}");
-        }
         let se = eb.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        let de = (0..=steps)
+        let de = (0..work.len())
             .map(|n| (work[n] - eb[n]).abs())
             .fold(0.0, f64::max)
             / se;
