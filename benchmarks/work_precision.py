@@ -97,7 +97,7 @@ MEASURES = ("energy_error", "fraction_error", "velocity_error")
 MEASURE_LABEL = {
     "energy_error": "relative energy error",
     "fraction_error": "fraction error",
-    "velocity_error": "last-granule velocity error",
+    "velocity_error": "last-granule velocity error (scaled units)",
 }
 FRACTION_NAME = {"membrane": "transmitted fraction", "chain": "ejected fraction (last 10 granules)"}
 
