@@ -343,9 +343,8 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
             gap.push(c.g_b / lu);
             for (i, g) in gap[n0..].iter_mut().enumerate() {
                 let ki = k[n0 + i];
-                let d0 = crate::precompression::static_overlap(f0, ki);
-                *g -= d0;
-                e_static += 0.4 * f0 * d0;
+                *g -= crate::precompression::static_overlap(f0, ki);
+                e_static += crate::precompression::static_energy(f0, ki);
             }
         } else {
             gap.extend(c.gaps.iter().map(|g| g / lu));

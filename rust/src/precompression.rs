@@ -22,6 +22,12 @@ pub fn static_overlap(f0: f64, k: f64) -> f64 {
     }
 }
 
+/// The Hertz energy (2/5) F0 d0 a contact of constant `k` holds at its
+/// static overlap under F0.
+pub fn static_energy(f0: f64, k: f64) -> f64 {
+    0.4 * f0 * static_overlap(f0, k)
+}
+
 /// The boundary's static deflection under the chains' precompressions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StaticDeflection {

@@ -236,9 +236,9 @@ fn dynamic_partition(model: &Model, s: &State, book: &Bookkeeping) -> (f64, f64,
         let (du_first, du_last) = (s.u[ch.offset] - w0, s.u[ch.last()] - w0);
         let dw = s.w_c[c] - w0;
         let inner: f64 = (ch.offset..ch.last())
-            .map(|i| 0.4 * f0 * crate::precompression::static_overlap(f0, model.k[i]))
+            .map(|i| crate::precompression::static_energy(f0, model.k[i]))
             .sum();
-        let last = 0.4 * f0 * crate::precompression::static_overlap(f0, model.k[ch.last()]);
+        let last = crate::precompression::static_energy(f0, model.k[ch.last()]);
         chains += s.kinetic[c] + s.potential[c] - inner - f0 * (du_first - du_last);
         iface += s.interface[c] - last - f0 * (du_last - dw);
         boundary -= f0 * dw;
@@ -372,25 +372,21 @@ fn advance(
     book.steps = n;
     let wall = wall0 + clock.elapsed().as_secs_f64();
     let mut stats = summarize(model, solver, &s, &book, wall);
+    // the keys of either adaptive controller: (rejected, h_min, h_max, base)
+    let mut adaptive = |rejected: u64, h_min: f64, h_max: f64, base: &str| {
+        let tu = model.scale.time;
+        stats.insert("rejected_steps".into(), json!(rejected));
+        stats.insert("dt_min".into(), json!(h_min * tu));
+        stats.insert("dt_max".into(), json!(h_max * tu));
+        stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
+        stats.insert("tolerance".into(), json!(solver.tolerance));
+        stats.insert("adaptive_base".into(), json!(base));
+    };
     match &stepper {
-        Stepper::Adaptive(a) => {
-            let tu = model.scale.time;
-            stats.insert("rejected_steps".into(), json!(a.rejected));
-            stats.insert("dt_min".into(), json!(a.h_min * tu));
-            stats.insert("dt_max".into(), json!(a.h_max * tu));
-            stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
-            stats.insert("tolerance".into(), json!(solver.tolerance));
-            stats.insert("adaptive_base".into(), json!("splitting4"));
-        }
+        Stepper::Adaptive(a) => adaptive(a.rejected, a.h_min, a.h_max, "splitting4"),
         Stepper::AdaptiveGraded(a) => {
-            let tu = model.scale.time;
+            adaptive(a.rejected, a.h_min, a.h_max, "graded6");
             let st = a.graded().stats;
-            stats.insert("rejected_steps".into(), json!(a.rejected));
-            stats.insert("dt_min".into(), json!(a.h_min * tu));
-            stats.insert("dt_max".into(), json!(a.h_max * tu));
-            stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
-            stats.insert("tolerance".into(), json!(solver.tolerance));
-            stats.insert("adaptive_base".into(), json!("graded6"));
             stats.insert("events".into(), json!(st.events));
             stats.insert("landings".into(), json!(st.landings));
             stats.insert("discarded_steps".into(), json!(st.discarded));
