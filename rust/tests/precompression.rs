@@ -87,7 +87,11 @@ fn max_abs(x: &[f64]) -> f64 {
 /// (pi^2 N x0 (L - x0)) = 1.2e-4 relative at N = 4000), every force is F0,
 /// and nothing moves - in both modal schemes.
 fn a_precompressed_chain_rests_on_the_statically_deflected_string() {
-    for method in ["iterative", "splitting"] {
+    // the model's static energy is the continuous one, whichever scheme
+    // runs: the string holds F0 w / 2 at the iterative (continuous) w, each
+    // of the six contacts (2/5) F0 d0
+    let mut w_continuous = f64::NAN;
+    for (method, tol) in [("iterative", 3e-4), ("splitting", 2e-3)] {
         let out = run(&on_string(&[(30.0, 0.1, 0.0)], method, 0.05, 20.0, 4000));
         let w = first_w(&out, 0);
         let exact = 0.1 * green(30.0, 30.0);
@@ -97,23 +101,27 @@ fn a_precompressed_chain_rests_on_the_statically_deflected_string() {
             .iter()
             .fold(0.0f64, |a, f| a.max((f - 0.1).abs()));
         println!("{method}: w {w:.8} vs {exact:.8} (rel {rel:.2e}), max |v| {v:.1e}, max |F - F0| {fdev:.1e}");
-        assert!(rel < 2e-3, "{method}: {rel}");
+        // iterative: the modal sum's tail; splitting: its own equilibrium,
+        // whose deflection differs at O(h^2) and through the mollifier
+        assert!(rel < tol, "{method}: {rel}");
         assert!(v < 1e-12, "{method}: {v}");
         assert!(fdev < 1e-12, "{method}: {fdev}");
-        // the static energies: the string holds F0 w / 2, each of the six
-        // contacts (2/5) F0 d0
+        if method == "iterative" {
+            w_continuous = w;
+        }
         let d0 = 0.1f64.powf(2.0 / 3.0);
-        let e_static = 0.5 * 0.1 * w + 6.0 * 0.4 * 0.1 * d0;
+        let e_static = 0.5 * 0.1 * w_continuous + 6.0 * 0.4 * 0.1 * d0;
         let eb = out.stat("e_static_boundary");
         println!(
             "e_static {} vs {e_static}, boundary {eb}",
             out.stat("e_static")
         );
-        // iterative: the continuous static state; splitting: its own
-        // equilibrium, whose deflection differs by O(h^2) (above)
         assert!(
-            (out.stat("e_static") - e_static).abs() < 1e-12 * e_static || method != "iterative"
+            (out.stat("e_static") - e_static).abs() < 1e-12 * e_static,
+            "{method}"
         );
+        // the boundary's energy at t = 0 is the scheme's own: F0 w / 2 at
+        // the w it stands at
         assert!((eb - 0.5 * 0.1 * w).abs() < 2e-3 * eb, "{eb}");
     }
 }

@@ -1980,9 +1980,15 @@ granules = false
                 last = dev;
             }
             assert!(last < 1e-5, "{last:e}");
-            // and damping matters: at t = 20 the transfer has decayed
-            let m = 400;
-            assert!(exact.h[1][m].abs() < 0.5 * undamped.h[1][m].abs().max(1e-30) || beta < 0.1);
+            // and the damping is there: the kernel moved from the undamped
+            // one by far more than the modal agreement above
+            let top = undamped.h[1].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let moved = (from..=steps)
+                .map(|m| (exact.h[1][m] - undamped.h[1][m]).abs())
+                .fold(0.0, f64::max)
+                / top;
+            println!("beta {beta}: the transfer moved by {moved:.2e} of its peak");
+            assert!(moved > 1e3 * last, "{moved:e}");
         }
     }
 
