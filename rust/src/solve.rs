@@ -218,10 +218,11 @@ fn balance_powers(model: &Model, s: &State) -> [f64; 3] {
     [p, p_dyn, s.p_diss]
 }
 
-/// Chains', interfaces' and boundary's energies above the static state of
-/// a precompressed scene. The conserved energy is then H = E - sum_c F0_c
-/// u_0c (the static force as a potential), and H - H(t = 0) = E_in. Its
-/// linear part is shared out along the load path (each contact takes -F0
+/// Chains', interfaces' and boundary's energies above the static state
+/// (of a precompressed scene; without one they are the energies, as every
+/// static term is 0 and the boundary starts at rest). The conserved energy
+/// is then H = E - sum_c F0_c u_0c (the static force as a potential), and
+/// H - H(t = 0) = E_in. Its linear part is shared out along the load path (each contact takes -F0
 /// times its overlap's change, the boundary -F0 times its deflection's),
 /// so that every part is its own energy's excess over the static one minus
 /// the static force's work through it: zero at rest, and of second order
@@ -461,12 +462,9 @@ fn summarize(
         .collect();
     let e_chains: f64 = chains_end.iter().sum();
     let e_iface: f64 = s.interface.iter().sum();
-    // the fractions: of the energies above a precompressed static state
-    let (f_chains, f_iface, f_boundary) = if model.e_static > 0.0 {
-        dynamic_partition(model, s, book)
-    } else {
-        (e_chains, e_iface, s.e_boundary)
-    };
+    // the fractions: of the energies above the static state (without a
+    // precompression, the energies themselves: every static term is 0)
+    let (f_chains, f_iface, f_boundary) = dynamic_partition(model, s, book);
     let is_modal = matches!(
         model.boundary,
         BoundaryModel::Modal(_) | BoundaryModel::Response(_)

@@ -184,17 +184,18 @@ impl Scheme {
             }
             Kind::Response(_) | Kind::Verlet(_) => return,
         }
+        // the modal schemes run on modal boundaries only
+        let BoundaryModel::Modal(set) = &model.boundary else {
+            unreachable!("a modal scheme without a mode set")
+        };
         let mut m = ModalState::zeros(st.modes.q.len());
         self.export(model, s, &mut m);
-        s.e_boundary = match &model.boundary {
-            BoundaryModel::Modal(set) => (0..m.q.len())
-                .map(|k| {
-                    let (w, mk) = (set.omega[k], set.mass[k]);
-                    0.5 * mk * (m.v[k] * m.v[k] + w * w * m.q[k] * m.q[k])
-                })
-                .sum(),
-            _ => st.energy,
-        };
+        s.e_boundary = (0..m.q.len())
+            .map(|k| {
+                let (w, mk) = (set.omega[k], set.mass[k]);
+                0.5 * mk * (m.v[k] * m.v[k] + w * w * m.q[k] * m.q[k])
+            })
+            .sum();
     }
 
     /// The drive forces at time t, for the next pass (nothing when the
