@@ -55,6 +55,7 @@ use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::solver::Solver;
 use crate::state::State;
+use wide::{f64x4, CmpGt, CmpLe, CmpLt};
 
 /// Window length T0 over the scene's fastest contact time.
 pub const WINDOW: f64 = 0.125;
@@ -80,6 +81,42 @@ struct Contact {
     gap: f64,
 }
 
+/// Contacts in index order, as runs of interior ones (contact j0 + i
+/// between granules g0 + i and g0 + i + 1) and single boundary ones: the
+/// per-step scans go over runs as plain slices, four contacts at a time,
+/// and look at one contact alone only where some of the four need it.
+#[derive(Clone, Copy)]
+enum Segment {
+    Run { j0: usize, g0: usize, len: usize },
+    Boundary(usize),
+}
+
+#[inline(always)]
+fn ld(x: &[f64], i: usize) -> f64x4 {
+    f64x4::from(<[f64; 4]>::try_from(&x[i..i + 4]).expect("four lanes"))
+}
+
+/// Indices i of 0..len where `hit(i)`, offset by j0, appended to `out`:
+/// four contacts at a time tested as a whole by `hits4` (vector lanes, no
+/// branch), one by one by `hit` only where some lane has a hit. `hits4`
+/// and `hit` must be the same arithmetic.
+#[inline(always)]
+fn push_hits(
+    out: &mut Vec<usize>,
+    j0: usize,
+    len: usize,
+    hits4: impl Fn(usize) -> f64x4,
+    hit: impl Fn(usize) -> bool,
+) {
+    let full = len - len % 4;
+    for base in (0..full).step_by(4) {
+        if hits4(base).any() {
+            out.extend((base..base + 4).filter(|&i| hit(i)).map(|i| j0 + i));
+        }
+    }
+    out.extend((full..len).filter(|&i| hit(i)).map(|i| j0 + i));
+}
+
 /// The per-contact bookkeeping of a `Graded` at one step (`save`).
 #[derive(Clone, Default)]
 pub struct Memo {
@@ -87,7 +124,6 @@ pub struct Memo {
     onset: Vec<f64>,
     arel: Vec<f64>,
     prev: f64,
-    prev_on_ladder: bool,
     stats: GradedStats,
 }
 
@@ -122,6 +158,9 @@ pub struct Graded {
     w_graze: f64,
     contacts: Vec<Contact>,
     closed: Vec<bool>,
+    /// `closed` as +1 (closed) and -1 (open), for the vector scans: a
+    /// contact flipped where d sign < 0. Set with `closed` (`sync_sign`).
+    sign: Vec<f64>,
     /// Time of the contact's last landed onset (-inf: none to grade after).
     onset: Vec<f64>,
     /// Relative acceleration at the state's time (release prediction).
@@ -131,10 +170,15 @@ pub struct Graded {
     start: State,
     start_q: Vec<f64>,
     start_v: Vec<f64>,
-    /// Modal boundaries: h 2^(-k/RUNGS), k = 0, 1, ... (empty otherwise),
-    /// and whether the last accepted step was one of them.
+    /// Modal boundaries: h 2^(-k/RUNGS), k = 0, 1, ... (empty otherwise).
     ladder: Vec<f64>,
-    prev_on_ladder: bool,
+    /// The contacts that may have an event in the current step
+    /// (`candidates`; capacity for all, no allocation per step).
+    cand: Vec<usize>,
+    segments: Vec<Segment>,
+    /// The closed contacts whose windows may shape the next step
+    /// (`mesh_step`).
+    watch: Vec<usize>,
     pub stats: GradedStats,
 }
 
@@ -176,8 +220,8 @@ impl Graded {
             window,
             ds: h / (q * window.powf((q - 1.0) / q)),
             w_graze: GRAZE * v_ref,
-            contacts,
             closed: vec![false; n],
+            sign: vec![-1.0; n],
             onset: vec![f64::NEG_INFINITY; n],
             arel: vec![0.0; n],
             prev: h,
@@ -191,7 +235,10 @@ impl Graded {
             } else {
                 Vec::new()
             },
-            prev_on_ladder: true,
+            cand: Vec::with_capacity(n),
+            segments: segments(&contacts),
+            watch: Vec::with_capacity(n),
+            contacts,
             stats: GradedStats::default(),
         })
     }
@@ -232,16 +279,15 @@ impl Graded {
         m.onset.clone_from(&self.onset);
         m.arel.clone_from(&self.arel);
         m.prev = self.prev;
-        m.prev_on_ladder = self.prev_on_ladder;
         m.stats = self.stats;
     }
 
     pub fn recall(&mut self, m: &Memo) {
         self.closed.clone_from(&m.closed);
+        self.sync_sign();
         self.onset.clone_from(&m.onset);
         self.arel.clone_from(&m.arel);
         self.prev = m.prev;
-        self.prev_on_ladder = m.prev_on_ladder;
         self.stats = m.stats;
     }
 
@@ -255,7 +301,6 @@ impl Graded {
     /// of half the length.
     pub fn took_halves(&mut self) {
         self.prev *= 0.5;
-        self.prev_on_ladder = self.on_ladder(self.prev);
     }
 
     /// Whether contact j of the last step's end state `s` is on the side of
@@ -310,6 +355,7 @@ impl Graded {
         for (c, &x) in self.closed.iter_mut().zip(closed) {
             *c = x != 0.0;
         }
+        self.sync_sign();
         self.onset.copy_from_slice(onset);
         self.arel.copy_from_slice(arel);
         self.prev = prev;
@@ -335,6 +381,7 @@ impl Graded {
             }
             self.arel[j] = self.accel(s, j, None, 0.0);
         }
+        self.sync_sign();
         if let Some((q, v)) = self.scheme.pair_mut() {
             self.start_q = q.clone();
             self.start_v = v.clone();
@@ -360,6 +407,27 @@ impl Graded {
             None => {
                 let wdd = before.map_or(0.0, |b| (s.wdot_c[c.chain] - b.wdot_c[c.chain]) / h);
                 s.a[c.g] - wdd
+            }
+        }
+    }
+
+    fn sync_sign(&mut self) {
+        for (x, &c) in self.sign.iter_mut().zip(&self.closed) {
+            *x = if c { 1.0 } else { -1.0 };
+        }
+    }
+
+    /// Every contact's relative acceleration at the end of a step of h.
+    fn accelerations(&mut self, s: &State, h: f64) {
+        for i in 0..self.segments.len() {
+            match self.segments[i] {
+                Segment::Run { j0, g0, len } => {
+                    let a = &s.a[g0..=g0 + len];
+                    for (i, x) in self.arel[j0..j0 + len].iter_mut().enumerate() {
+                        *x = a[i] - a[i + 1];
+                    }
+                }
+                Segment::Boundary(j) => self.arel[j] = self.accel(s, j, Some(&self.start), h),
             }
         }
     }
@@ -401,16 +469,60 @@ impl Graded {
         }
     }
 
+    /// The closed contacts that may constrain a step from `s` into `watch`:
+    /// inside their onset window, or with a release the overlap's quadratic
+    /// does not rule out within a window (d + w r + a r^2/2 > 0 over all
+    /// of it for the rest: most closed contacts, most steps).
+    fn watched(&mut self, s: &State) {
+        let (t, window, g2) = (s.t, self.window, self.w_graze * self.w_graze);
+        // `release_in`'s own first test (no real root faster than grazing)
+        // is repeated here: contacts at rest then need no look either
+        let near = |closed: bool, onset: f64, d: f64, w: f64, a: f64| {
+            let bound = (w.abs() + 0.5 * a.abs() * window) * window;
+            let release = (d <= bound * (1.0 + 1e-9)) & (w * w - 2.0 * a * d > g2);
+            closed & ((t - onset < window) | release)
+        };
+        self.watch.clear();
+        for seg in &self.segments {
+            match *seg {
+                Segment::Run { j0, g0, len } => {
+                    let (d, v) = (&s.d[g0..g0 + len], &s.v[g0..=g0 + len]);
+                    let (cl, on) = (&self.closed[j0..j0 + len], &self.onset[j0..j0 + len]);
+                    let ar = &self.arel[j0..j0 + len];
+                    let sg = &self.sign[j0..j0 + len];
+                    let (z, tv, wv) = (f64x4::ZERO, f64x4::splat(t), f64x4::splat(window));
+                    let (half, g2v) = (f64x4::splat(0.5), f64x4::splat(g2));
+                    let (slack, two) = (f64x4::splat(1.0 + 1e-9), f64x4::splat(2.0));
+                    let near4 = |i: usize| {
+                        let (dd, a) = (ld(d, i), ld(ar, i));
+                        let w = ld(v, i) - ld(v, i + 1);
+                        let bound = (w.abs() + half * a.abs() * wv) * wv;
+                        let release = dd.cmp_le(bound * slack) & (w * w - two * a * dd).cmp_gt(g2v);
+                        ld(sg, i).cmp_gt(z) & ((tv - ld(on, i)).cmp_lt(wv) | release)
+                    };
+                    push_hits(&mut self.watch, j0, len, near4, |i| {
+                        near(cl[i], on[i], d[i], v[i] - v[i + 1], ar[i])
+                    });
+                }
+                Segment::Boundary(j) => {
+                    let c = &self.contacts[j];
+                    let w = s.v[c.g] - s.wdot_c[c.chain];
+                    if near(self.closed[j], self.onset[j], s.d[c.g], w, self.arel[j]) {
+                        self.watch.push(j);
+                    }
+                }
+            }
+        }
+    }
+
     /// The step the windows allow from the state's time (at most h), and
     /// whether it is a step past a predicted release (to be taken as is).
-    fn mesh_step(&self, s: &State) -> (f64, bool) {
+    fn mesh_step(&mut self, s: &State) -> (f64, bool) {
         let (q, iq, ds) = (self.q, 1.0 / self.q, self.ds);
         let mut dt = self.h;
         let mut past = false;
-        for j in 0..self.contacts.len() {
-            if !self.closed[j] {
-                continue;
-            }
+        self.watched(s);
+        for &j in &self.watch {
             let tau = s.t - self.onset[j];
             if tau < self.window {
                 let st = tau.max(0.0).powf(iq);
@@ -537,7 +649,8 @@ impl Graded {
             self.start_q.copy_from_slice(q);
             self.start_v.copy_from_slice(v);
         }
-        let repeats = self.prev_on_ladder && self.on_ladder(hi);
+        // the modal coefficients depend on the step's length alone
+        let repeats = self.on_ladder(hi);
         self.scheme.step_of(model, s, (hi, self.prev), repeats)?;
         // counted like the trials; the step taken is uncounted at the end
         self.stats.discarded += 1;
@@ -547,7 +660,9 @@ impl Graded {
             // the earliest event in (0, hi), and any hidden double crossing
             let mut first: Option<(usize, f64)> = None;
             let mut hidden = f64::INFINITY;
-            for j in 0..n {
+            self.candidates(s);
+            for i in 0..self.cand.len() {
+                let j = self.cand[i];
                 let (d0, w0, d1, w1) = self.ends(s, j);
                 if self.flipped(s, j) {
                     if w1.abs() > self.w_graze {
@@ -585,9 +700,14 @@ impl Graded {
             }
         }
         // apply the events of the step: landed ones (at zero overlap) open
-        // a window; the rest are grazing and only change state
+        // a window; the rest are grazing and only change state. Without a
+        // landing only a contact that flipped can have one, and each is
+        // among the last round's candidates.
         let t_new = if last { t_end } else { t + hi };
-        for j in 0..n {
+        let events = self.stats.events;
+        let all = landed || self.cand.len() == n;
+        for i in 0..if all { n } else { self.cand.len() } {
+            let j = if all { i } else { self.cand[i] };
             // a landed contact may end on its old side of zero by round-off
             let landed_here = landed && self.at_zero(s, j, hi) && self.crossed(s, j);
             if !(self.flipped(s, j) || landed_here) {
@@ -609,15 +729,55 @@ impl Graded {
                 self.onset[j] = f64::NEG_INFINITY;
             }
         }
-        for j in 0..n {
-            self.arel[j] = self.accel(s, j, Some(&self.start), hi);
+        if self.stats.events > events {
+            self.sync_sign();
         }
-        self.prev_on_ladder = self.on_ladder(hi);
+        self.accelerations(s, hi);
         self.prev = hi;
         s.t = t_new;
         self.stats.steps += 1;
         self.stats.discarded -= 1;
         Ok(())
+    }
+
+    /// The contacts that may have an event in the step from `start` to `s`:
+    /// those whose overlap changed sign against their state, or whose rate
+    /// changed sign (an interior extremum, `hidden_crossing`). One tight
+    /// pass over the overlaps and velocities; every other contact is
+    /// skipped by the checks that follow, so they see the same events.
+    fn candidates(&mut self, s: &State) {
+        self.cand.clear();
+        let start = &self.start;
+        let event = |closed: bool, d1: f64, w0: f64, w1: f64| {
+            let flipped = if closed { d1 < 0.0 } else { d1 > 0.0 };
+            flipped | ((w0 > 0.0) != (w1 > 0.0))
+        };
+        for seg in &self.segments {
+            match *seg {
+                Segment::Run { j0, g0, len } => {
+                    let d = &s.d[g0..g0 + len];
+                    let (v0, v1) = (&start.v[g0..=g0 + len], &s.v[g0..=g0 + len]);
+                    let cl = &self.closed[j0..j0 + len];
+                    let sg = &self.sign[j0..j0 + len];
+                    let z = f64x4::ZERO;
+                    let event4 = |i: usize| {
+                        let (w0, w1) = (ld(v0, i) - ld(v0, i + 1), ld(v1, i) - ld(v1, i + 1));
+                        (ld(d, i) * ld(sg, i)).cmp_lt(z) | (w0.cmp_gt(z) ^ w1.cmp_gt(z))
+                    };
+                    push_hits(&mut self.cand, j0, len, event4, |i| {
+                        event(cl[i], d[i], v0[i] - v0[i + 1], v1[i] - v1[i + 1])
+                    });
+                }
+                Segment::Boundary(j) => {
+                    let c = &self.contacts[j];
+                    let w0 = start.v[c.g] - start.wdot_c[c.chain];
+                    let w1 = s.v[c.g] - s.wdot_c[c.chain];
+                    if event(self.closed[j], s.d[c.g], w0, w1) {
+                        self.cand.push(j);
+                    }
+                }
+            }
+        }
     }
 
     /// The overlap of contact j is zero to round-off at the end of a
@@ -641,6 +801,28 @@ impl Graded {
             }
         }
     }
+}
+
+/// The contacts as runs of consecutive interior ones and single boundary
+/// ones, in index order.
+fn segments(contacts: &[Contact]) -> Vec<Segment> {
+    let mut out: Vec<Segment> = Vec::new();
+    for (j, c) in contacts.iter().enumerate() {
+        match (c.right, out.last_mut()) {
+            (None, _) => out.push(Segment::Boundary(j)),
+            (Some(_), Some(Segment::Run { j0, g0, len }))
+                if *j0 + *len == j && *g0 + *len == c.g =>
+            {
+                *len += 1;
+            }
+            (Some(_), _) => out.push(Segment::Run {
+                j0: j,
+                g0: c.g,
+                len: 1,
+            }),
+        }
+    }
+    out
 }
 
 /// The cubic Hermite interpolant of an overlap over a step of h, through

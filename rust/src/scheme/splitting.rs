@@ -10,6 +10,8 @@
 //! single kick in the next stage's pass, so a stage is one pass over the
 //! modes.
 
+use std::collections::HashMap;
+
 use nalgebra::DMatrix;
 use wide::f64x4;
 
@@ -153,11 +155,11 @@ pub struct Splitting {
     /// Drift-kick-drift: the kicks' fractions (`fractions` then holds the
     /// drifts, one more).
     dkd_kicks: Option<Vec<f64>>,
-    /// Stage sets of earlier (step, previous step) pairs that the graded
+    /// Stage sets of earlier step lengths (by their bits) that the graded
     /// mesh takes again (its steps come from a ladder of lengths), up to
     /// `cache_entries`; whether the current set may join them; a spare set
     /// to rebuild into.
-    cache: Vec<((f64, f64), Vec<Stage>)>,
+    cache: HashMap<u64, Vec<Stage>>,
     cache_entries: usize,
     timed_cacheable: bool,
     spare: Option<Vec<Stage>>,
@@ -225,6 +227,31 @@ fn pass_chunk(
         acc[3] = yn.mul_add(yn, acc[3]);
     }
     acc
+}
+
+/// sin and cos of w tau for the modes of block b (padding: 0 and 1), four
+/// at a time: the graded meshes rebuild a set of them for every landing
+/// and every trial step of one, as many as ~1e3 sets a run, where scalar
+/// libm calls took a sixth of the run. The vector polynomial is accurate to
+/// about an ulp after its three-part reduction by pi/2, which holds far
+/// beyond the largest angle below; a lane past that takes libm's.
+#[inline]
+fn rotation(omega: &[f64], b: usize, tau: f64, n: usize) -> (f64x4, f64x4) {
+    const VECTOR_MAX: f64 = 1e5;
+    let mut x = [0.0; LANES];
+    for (l, xl) in x.iter_mut().enumerate() {
+        if let Some(w) = omega.get(b * LANES + l).filter(|_| b * LANES + l < n) {
+            *xl = w * tau;
+        }
+    }
+    if x.iter().all(|x| x.abs() < VECTOR_MAX) {
+        return f64x4::from(x).sin_cos();
+    }
+    let (mut sn, mut c) = ([0.0; LANES], [1.0; LANES]);
+    for l in 0..LANES {
+        (sn[l], c[l]) = x[l].sin_cos();
+    }
+    (f64x4::from(sn), f64x4::from(c))
 }
 
 /// Bytes the graded schemes may spend on cached stage coefficients.
@@ -367,7 +394,7 @@ impl Splitting {
             fractions: fractions.to_vec(),
             timed: (h, h),
             dkd_kicks: None,
-            cache: Vec::new(),
+            cache: HashMap::new(),
             cache_entries: 0,
             timed_cacheable: false,
             spare: None,
@@ -405,42 +432,56 @@ impl Splitting {
         sp
     }
 
-    /// Rebuild the stages for a step of `h` after one of `prev` (the graded
+    /// The stages for a step of `h` after one of `prev` (the graded
     /// schemes' steps vary): the first stage's fused kick closes the
-    /// previous step's last stage, so it depends on both. The same
-    /// expressions as `new`, written into the stages in place (no
-    /// allocation); a no-op when the stages already hold (h, prev).
+    /// previous step's last stage, so it depends on both; every rotation
+    /// depends on h alone. The same expressions as `new`, written into the
+    /// stages in place (no allocation); a no-op when the stages already
+    /// hold (h, prev), only the first kick when they hold h.
     ///
-    /// `cacheable`: the pair will come again (ladder lengths): its set is
-    /// kept for reuse while the cache has room (allocation then, bounded).
+    /// `cacheable`: the length h will come again (ladder lengths): its set
+    /// is kept for reuse while the cache has room (allocation then,
+    /// bounded).
     pub fn retime(&mut self, h: f64, prev: f64, cacheable: bool) {
         // drift-kick-drift stages do not depend on the step before
-        let key = if self.dkd_kicks.is_some() {
-            (h, 0.0)
-        } else {
-            (h, prev)
-        };
+        let dkd = self.dkd_kicks.is_some();
+        let key = (h, if dkd { 0.0 } else { prev });
         if self.timed == key {
             return;
         }
-        if let Some(i) = self.cache.iter().position(|(k, _)| *k == key) {
-            std::mem::swap(&mut self.stages, &mut self.cache[i].1);
+        // the rotations depend on h alone: the step before sets only the
+        // first stage's fused kick, a number
+        if self.timed.0 != h {
+            self.set_for(h, prev, cacheable);
+        } else {
+            self.timed_cacheable |= cacheable;
+        }
+        self.timed = key;
+        if !dkd {
+            let last = self.fractions[self.fractions.len() - 1];
+            self.stages[0].kick = 0.5 * (last * prev + self.stages[0].tau);
+        }
+    }
+
+    /// The stage set of a step of h, from the cache or rebuilt (the current
+    /// one joins the cache if it may and there is room).
+    fn set_for(&mut self, h: f64, prev: f64, cacheable: bool) {
+        let old_key = self.timed.0.to_bits();
+        if let Some(set) = self.cache.remove(&h.to_bits()) {
+            let old = std::mem::replace(&mut self.stages, set);
             if self.timed_cacheable {
-                self.cache[i].0 = self.timed;
+                self.cache.insert(old_key, old);
             } else {
-                let (_, old) = self.cache.swap_remove(i);
                 self.spare = Some(old);
             }
-            self.timed = key;
             self.timed_cacheable = true;
             return;
         }
         if self.timed_cacheable && self.cache.len() < self.cache_entries {
             let fresh = self.spare.take().unwrap_or_else(|| self.stages.clone());
             let old = std::mem::replace(&mut self.stages, fresh);
-            self.cache.push((self.timed, old));
+            self.cache.insert(old_key, old);
         }
-        self.timed = key;
         self.timed_cacheable = cacheable;
         self.rebuild(h, prev);
     }
@@ -472,19 +513,7 @@ impl Splitting {
                     (blk.c, blk.s) = (from.c, from.s);
                     continue;
                 }
-                let mut c = [1.0; LANES];
-                let mut sn = [0.0; LANES];
-                for l in 0..LANES {
-                    let k = b * LANES + l;
-                    if k >= n {
-                        break;
-                    }
-                    let (sin, cos) = (self.omega[k] * tau).sin_cos();
-                    c[l] = cos;
-                    sn[l] = sin;
-                }
-                blk.c = f64x4::from(c);
-                blk.s = f64x4::from(sn);
+                (blk.s, blk.c) = rotation(&self.omega, b, tau, n);
             }
         }
     }
@@ -842,5 +871,43 @@ fn damped_stage(set: &ModalSet, tau: f64, prev: f64, gx: &[f64], gy: &[f64], nc:
         blocks,
         dblocks,
         damp,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The vector rotations against libm's sin and cos (correctly rounded
+    /// to within an ulp): within 2 ulp of the larger of |value| and 1e-300
+    /// over angles from 1e-8 to 6e4 rad, and libm's own past `VECTOR_MAX`.
+    #[test]
+    fn vector_rotations_match_libm() {
+        let omega: Vec<f64> = (0..4096)
+            .map(|i| {
+                1e-8 * 10f64.powf(12.3 * f64::from(i) / 4096.0) * (1.0 + 0.37 * f64::from(i % 7))
+            })
+            .collect();
+        let n = omega.len();
+        let mut worst: f64 = 0.0;
+        for tau in [1.0, -0.6, 0.013] {
+            for b in 0..n / LANES {
+                let (s, c) = rotation(&omega, b, tau, n);
+                let (s, c) = (s.to_array(), c.to_array());
+                for l in 0..LANES {
+                    let (es, ec) = (omega[b * LANES + l] * tau).sin_cos();
+                    for (got, want) in [(s[l], es), (c[l], ec)] {
+                        let ulp = f64::EPSILON * want.abs().max(1e-300);
+                        worst = worst.max((got - want).abs() / ulp);
+                    }
+                }
+            }
+        }
+        assert!(worst <= 2.0, "{worst} ulp");
+        // past the vector range: libm's values exactly; padding: 0 and 1
+        let (s, c) = rotation(&[3e5, 1.0], 0, 1.0, 2);
+        assert_eq!(s.to_array()[0], 3e5f64.sin());
+        assert_eq!(c.to_array()[0], 3e5f64.cos());
+        assert_eq!((s.to_array()[3], c.to_array()[3]), (0.0, 1.0));
     }
 }
