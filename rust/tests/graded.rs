@@ -66,8 +66,8 @@ fn two_spheres_phase_is_fourth_order() {
     assert_order("graded4 two spheres", &e, 3.8);
 }
 
-/// graded6 (Yoshida-6 drift-kick-drift on the tau^(1/2.8) mesh): 6th order
-/// (measured 6.00, 6.00, 6.00, down to 1e-12).
+/// graded6 (Kahan-Li's 9-stage composition, drift-kick-drift, on the
+/// tau^(1/2.8) mesh): 6th order (measured 5.99, 6.00, 5.99, down to 1e-13).
 #[test]
 fn two_spheres_phase_is_sixth_order() {
     let e: Vec<f64> = [20.0, 40.0, 80.0, 160.0]
@@ -111,7 +111,7 @@ granules = false
 /// Energy is conserved exactly by the flow, so the largest energy error of
 /// a run measures the scheme: on a dimer of 20 on free ends (~100 onsets
 /// and releases to t = 40) it falls with the scheme's order (measured
-/// 4.01, 3.99, 3.99 and 5.99, 6.00, 6.00).
+/// 4.01, 3.99, 3.99 and 6.02, 6.02, 5.99).
 #[test]
 fn dimer_energy_error_has_the_schemes_order() {
     let tc = pair_contact_time();
@@ -173,7 +173,7 @@ fn reference_graded(method: &str, dt: &str) -> granrs::solve::Output {
 
 /// On a flexible boundary (the reference scene's membrane, in modes) the
 /// boundary contact's events are landed on like the others and the orders
-/// hold (measured 3.97, 3.99 and 6.02, 6.00); the transmitted fraction
+/// hold (measured 3.97, 3.99 and 6.04, 6.01); the transmitted fraction
 /// agrees with a fine splitting4 run.
 #[test]
 fn membrane_energy_error_has_the_schemes_order() {

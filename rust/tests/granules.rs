@@ -219,18 +219,20 @@ fn multi_chain_scenes_match_stored_values() {
     // rejection counts mean the same trajectory. (Re-pinned when adaptive
     // moved onto the graded mesh: splitting4 doubling gave 870 steps, 98
     // rejected, e_chains_end 0.6197412016895492, e_interface_end
-    // 0.005258770309731168, energy error 4.9e-8.)
+    // 0.005258770309731168, energy error 4.9e-8; and when graded6 moved
+    // from Yoshida's composition to Kahan-Li's: 678 steps, 34 rejected,
+    // 0.6197412369305606, 0.005258763022667301, 7.7e-11.)
     let adaptive = chain_toml("wall", "adaptive", 0.05, 20.0, TWO_ON_WALL);
     let out = common::run(&adaptive);
     assert_eq!(
         (out.stat("steps"), out.stat("rejected_steps")),
-        (678.0, 34.0)
+        (595.0, 2.0)
     );
-    close(out.stat("e_chains_end"), 0.6197412369305606, "e_chains_end");
+    close(out.stat("e_chains_end"), 0.6197412369664839, "e_chains_end");
     close(
         out.stat("e_interface_end"),
-        0.005258763022667301,
+        0.005258763028794623,
         "e_interface_end",
     );
-    assert!((out.stat("energy_error") - 7.670823976013708e-11).abs() <= 1e-16);
+    assert!((out.stat("energy_error") - 1.084128342654367e-11).abs() <= 1e-16);
 }

@@ -72,13 +72,14 @@ impl Scheme {
         let fractions: Vec<f64> = match method {
             Method::Splitting4 | Method::Adaptive => splitting::yoshida().to_vec(),
             Method::Graded4 => splitting::suzuki5().to_vec(),
-            Method::Graded6 => splitting::yoshida6().to_vec(),
+            Method::Graded6 => splitting::kahan_li6().to_vec(),
             _ => splitting::STRANG.to_vec(),
         };
-        // Yoshida's 6th-order weights reach 0.16 h before and after the step
-        // in the cumulative times of their stages; as drift-kick-drift every
-        // kick lies inside the step, so a step landed on a contact event
-        // never evaluates a force on the event's far side.
+        // graded6 as drift-kick-drift: every kick then lies inside the step
+        // for any symmetric composition (Yoshida's 6th-order weights, used
+        // before, reach 0.16 h beyond it in their stage boundaries), so a
+        // step landed on a contact event never evaluates a force on the
+        // event's far side.
         let dkd = (method == Method::Graded6).then(|| splitting::dkd(&fractions));
         let kind = match (&model.boundary, method) {
             (BoundaryModel::Modal(set), Method::Iterative) => {

@@ -52,16 +52,24 @@ pub fn suzuki5() -> [f64; 5] {
     [p, p, 1.0 - 4.0 * p, p, p]
 }
 
-/// Yoshida's 7-stage 6th-order composition, his solution A (Phys. Lett. A
-/// 150 (1990) 262, table 1), symmetric about w0 = 1 - 2 (w1 + w2 + w3).
-pub fn yoshida6() -> [f64; 7] {
-    let (w1, w2, w3) = (
-        -1.177_679_984_178_871,
-        0.235_573_213_359_358_1,
-        0.784_513_610_477_557_3,
-    );
-    let w0 = 1.0 - 2.0 * (w1 + w2 + w3);
-    [w3, w2, w1, w0, w1, w2, w3]
+/// Kahan and Li's 9-stage symmetric 6th-order composition (W. Kahan and
+/// R.-C. Li, Math. Comp. 66 (1997) 1089, their s9odr6a; also in Hairer,
+/// Lubich and Wanner, Geometric Numerical Integration, 2nd ed., V.3.2).
+/// Against Yoshida's 7-stage one (Phys. Lett. A 150 (1990) 262, solution
+/// A), which `graded6` used before: two more stages and an error ~10x
+/// smaller at the same step on every graded test (two spheres, dimer,
+/// reference scene), so ~1.2x less work at equal error; and its stage
+/// boundaries stay inside the step (cumulative fractions 0.02 to 0.98,
+/// Yoshida's -0.16 to 1.16).
+pub fn kahan_li6() -> [f64; 9] {
+    let g = [
+        0.392_161_444_007_314_1,
+        0.332_599_136_789_359_43,
+        -0.706_246_172_557_639_3,
+        0.082_213_596_293_550_8,
+        0.798_543_990_934_83,
+    ];
+    [g[0], g[1], g[2], g[3], g[4], g[3], g[2], g[1], g[0]]
 }
 
 /// Weight of mode k in the contact coupling of the mollified splitting:
@@ -499,7 +507,7 @@ impl Splitting {
                 None => 0.5 * (self.fractions[i - 1] * h + tau),
             };
             // compositions repeat their fractions (Suzuki's: two distinct
-            // of five; Yoshida-6's drifts: four of eight): the rotation of an
+            // of five; Kahan-Li's drifts: five of ten): the rotation of an
             // earlier stage of the same length is copied, not recomputed
             let same = (0..i).find(|&j| self.fractions[j] == self.fractions[i]);
             let (done, rest) = self.stages.split_at_mut(i);
