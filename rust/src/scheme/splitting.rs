@@ -237,27 +237,35 @@ fn pass_chunk(
     acc
 }
 
-/// sin and cos of w tau for the modes of block b (padding: 0 and 1), four
-/// at a time: the graded meshes rebuild a set of them for every landing
-/// and every trial step of one, as many as ~1e3 sets a run, where scalar
-/// libm calls took a sixth of the run. The vector polynomial is accurate to
-/// about an ulp after its three-part reduction by pi/2, which holds far
-/// beyond the largest angle below; a lane past that takes libm's.
+/// sin and cos of w tau for the modes of block b (padding: 0 and 1). A set
+/// that is built for one step (`once`: the landings on contact events and
+/// their Newton trials, up to ~1e3 sets a run, where libm's calls took a
+/// sixth of a graded membrane run) takes a vector polynomial, four at a
+/// time, good to about 2 ulp; a set that is cached takes libm's, nearly
+/// correctly rounded. Why not the polynomial everywhere: its rotations'
+/// norm errors have a sign, and a cached set applied ~1e5 times turns them
+/// into an energy drift (measured: the energy error's round-off floor on
+/// the work-precision membrane at dt 0.0016 rose from 6e-13 to 3e-12); a
+/// set used once adds one rounding-sized error. Lanes past `VECTOR_MAX`
+/// take libm's either way.
 #[inline]
-fn rotation(omega: &[f64], b: usize, tau: f64, n: usize) -> (f64x4, f64x4) {
+fn rotation(omega: &[f64], b: usize, tau: f64, n: usize, once: bool) -> (f64x4, f64x4) {
     const VECTOR_MAX: f64 = 1e5;
     let mut x = [0.0; LANES];
     for (l, xl) in x.iter_mut().enumerate() {
-        if let Some(w) = omega.get(b * LANES + l).filter(|_| b * LANES + l < n) {
-            *xl = w * tau;
+        let k = b * LANES + l;
+        if k < n {
+            *xl = omega[k] * tau;
         }
     }
-    if x.iter().all(|x| x.abs() < VECTOR_MAX) {
+    if once && x.iter().all(|x| x.abs() < VECTOR_MAX) {
         return f64x4::from(x).sin_cos();
     }
     let (mut sn, mut c) = ([0.0; LANES], [1.0; LANES]);
     for l in 0..LANES {
-        (sn[l], c[l]) = x[l].sin_cos();
+        if b * LANES + l < n {
+            (sn[l], c[l]) = x[l].sin_cos();
+        }
     }
     (f64x4::from(sn), f64x4::from(c))
 }
@@ -461,8 +469,10 @@ impl Splitting {
         // first stage's fused kick, a number
         if self.timed.0 != h {
             self.set_for(h, prev, cacheable);
-        } else {
-            self.timed_cacheable |= cacheable;
+        } else if cacheable && !self.timed_cacheable {
+            // a set built for one step is not kept as it is (`rotation`)
+            self.rebuild(h, prev, false);
+            self.timed_cacheable = true;
         }
         self.timed = key;
         if !dkd {
@@ -491,10 +501,12 @@ impl Splitting {
             self.cache.insert(old_key, old);
         }
         self.timed_cacheable = cacheable;
-        self.rebuild(h, prev);
+        self.rebuild(h, prev, !cacheable);
     }
 
-    fn rebuild(&mut self, h: f64, prev: f64) {
+    /// `once`: the set serves one step (a landing or its trials), and may
+    /// take the faster, less exact rotations (`rotation`).
+    fn rebuild(&mut self, h: f64, prev: f64, once: bool) {
         let ns = self.fractions.len();
         let n = self.omega.len();
         for i in 0..ns {
@@ -521,7 +533,7 @@ impl Splitting {
                     (blk.c, blk.s) = (from.c, from.s);
                     continue;
                 }
-                (blk.s, blk.c) = rotation(&self.omega, b, tau, n);
+                (blk.s, blk.c) = rotation(&self.omega, b, tau, n, once);
             }
         }
     }
@@ -886,24 +898,28 @@ fn damped_stage(set: &ModalSet, tau: f64, prev: f64, gx: &[f64], gy: &[f64], nc:
 mod tests {
     use super::*;
 
-    /// The vector rotations against libm's sin and cos (correctly rounded
-    /// to within an ulp): within 2 ulp of the larger of |value| and 1e-300
-    /// over angles from 1e-8 to 6e4 rad, and libm's own past `VECTOR_MAX`.
+    /// The one-step rotations against libm's sin and cos: within 2 ulp of
+    /// the larger of |value| and 1e-300, over angles from 1e-8 to 6e4 rad;
+    /// cached sets, lanes past the vector range and the padding (0 and 1)
+    /// are libm's exactly.
     #[test]
-    fn vector_rotations_match_libm() {
+    fn rotations_match_libm() {
         let omega: Vec<f64> = (0..4096)
             .map(|i| {
-                1e-8 * 10f64.powf(12.3 * f64::from(i) / 4096.0) * (1.0 + 0.37 * f64::from(i % 7))
+                let f = f64::from(i);
+                1e-8 * 10f64.powf(12.3 * f / 4096.0) * (1.0 + 0.37 * f64::from(i % 7))
             })
             .collect();
         let n = omega.len();
         let mut worst: f64 = 0.0;
         for tau in [1.0, -0.6, 0.013] {
             for b in 0..n / LANES {
-                let (s, c) = rotation(&omega, b, tau, n);
-                let (s, c) = (s.to_array(), c.to_array());
+                let (s, c) = rotation(&omega, b, tau, n, true);
+                let (sc, cc) = rotation(&omega, b, tau, n, false);
+                let (s, c, sc, cc) = (s.to_array(), c.to_array(), sc.to_array(), cc.to_array());
                 for l in 0..LANES {
                     let (es, ec) = (omega[b * LANES + l] * tau).sin_cos();
+                    assert_eq!((sc[l], cc[l]), (es, ec));
                     for (got, want) in [(s[l], es), (c[l], ec)] {
                         let ulp = f64::EPSILON * want.abs().max(1e-300);
                         worst = worst.max((got - want).abs() / ulp);
@@ -912,8 +928,7 @@ mod tests {
             }
         }
         assert!(worst <= 2.0, "{worst} ulp");
-        // past the vector range: libm's values exactly; padding: 0 and 1
-        let (s, c) = rotation(&[3e5, 1.0], 0, 1.0, 2);
+        let (s, c) = rotation(&[3e5, 1.0], 0, 1.0, 2, true);
         assert_eq!(s.to_array()[0], 3e5f64.sin());
         assert_eq!(c.to_array()[0], 3e5f64.cos());
         assert_eq!((s.to_array()[3], c.to_array()[3]), (0.0, 1.0));
