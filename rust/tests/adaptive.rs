@@ -36,27 +36,10 @@ fn pair_error(tol: f64) -> (f64, f64) {
 }
 
 fn dimer_toml(tol: f64, t_end: f64) -> String {
-    format!(
-        r#"
-units = "scaled"
-t_end = {t_end}
-[boundary]
-kind = "free"
-[[chains]]
-kind = "dimer"
-granules = 20
-mass_ratio = 0.5
-first = "heavy"
-heavy_mass = 1.0
-stiffness = 1.0
-velocity = 1.0
-[solver]
-method = "adaptive"
-tolerance = {tol:e}
-[output]
-every = 1
-granules = false
-"#
+    common::dimer20_toml(
+        "free",
+        &format!("method = \"adaptive\"\ntolerance = {tol:e}"),
+        t_end,
     )
 }
 

@@ -78,33 +78,10 @@ fn two_spheres_phase_is_sixth_order() {
 }
 
 fn dimer_toml(boundary: &str, method: &str, dt: f64, t_end: f64) -> String {
-    format!(
-        r#"
-units = "scaled"
-t_end = {t_end}
-[boundary]
-kind = "{boundary}"
-[[chains]]
-kind = "dimer"
-granules = 20
-mass_ratio = 0.5
-first = "heavy"
-heavy_mass = 1.0
-stiffness = 1.0
-{bk}
-velocity = 1.0
-[solver]
-method = "{method}"
-dt = {dt}
-[output]
-every = 1
-granules = false
-"#,
-        bk = if boundary == "wall" {
-            "boundary_stiffness = 1.0"
-        } else {
-            ""
-        }
+    common::dimer20_toml(
+        boundary,
+        &format!("method = \"{method}\"\ndt = {dt}"),
+        t_end,
     )
 }
 

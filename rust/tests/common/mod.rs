@@ -105,3 +105,36 @@ granules = true
 "#
     )
 }
+
+/// The graded and adaptive tests' dimer: 20 granules, heavy first, mass
+/// ratio 0.5, V0 = 1, on `boundary` ("free" or "wall"), every step
+/// recorded; `solver` is the [solver] table's lines.
+pub fn dimer20_toml(boundary: &str, solver: &str, t_end: f64) -> String {
+    let bk = if boundary == "wall" {
+        "boundary_stiffness = 1.0"
+    } else {
+        ""
+    };
+    format!(
+        r#"
+units = "scaled"
+t_end = {t_end}
+[boundary]
+kind = "{boundary}"
+[[chains]]
+kind = "dimer"
+granules = 20
+mass_ratio = 0.5
+first = "heavy"
+heavy_mass = 1.0
+stiffness = 1.0
+{bk}
+velocity = 1.0
+[solver]
+{solver}
+[output]
+every = 1
+granules = false
+"#
+    )
+}
