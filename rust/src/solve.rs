@@ -222,8 +222,9 @@ fn balance_powers(model: &Model, s: &State) -> [f64; 3] {
 /// (of a precompressed scene; without one they are the energies, as every
 /// static term is 0 and the boundary starts at rest). The conserved energy
 /// is then H = E - sum_c F0_c u_0c (the static force as a potential), and
-/// H - H(t = 0) = E_in. Its linear part is shared out along the load path (each contact takes -F0
-/// times its overlap's change, the boundary -F0 times its deflection's),
+/// H - H(t = 0) = E_in. Its linear part is shared out along the load path
+/// (each contact takes -F0 times its overlap's change, the boundary -F0
+/// times its deflection's),
 /// so that every part is its own energy's excess over the static one minus
 /// the static force's work through it: zero at rest, and of second order
 /// in the departure from equilibrium (the static force's work on the

@@ -334,10 +334,9 @@ impl GradedAdaptive {
         &mut self.graded
     }
 
-    /// The nominal step of rung k (the graded ladder's expression, so that
-    /// a rung is a ladder length exactly).
+    /// The nominal step of rung k (`graded::rung`: a ladder length exactly).
     fn rung(&self, k: usize) -> f64 {
-        self.top * (-(k as f64) / graded::RUNGS).exp2()
+        graded::rung(self.top, k)
     }
 
     /// (level, accepted, rejected, halves, h_min, h_max), for a checkpoint.

@@ -51,10 +51,11 @@
 //! events like the others.
 //!
 //! The per-step checks (which contacts may have had an event, which may
-//! shape the next step, the relative accelerations) run over runs of
-//! interior contacts as slices, four contacts a vector, and look at a
-//! contact alone only where one of its four needs it: with N = 100 they
-//! were ~45% of a `graded6` step when taken contact by contact, ~20% now.
+//! shape the next step, the relative accelerations) are one vector
+//! predicate each (`event4`, `near4`), taken over runs of interior
+//! contacts as slices, four contacts a vector, and on any other contact in
+//! all four lanes: with N = 100 they were ~45% of a `graded6` step when
+//! taken contact by contact, ~20% now.
 
 use super::Scheme;
 use crate::error::RunError;
@@ -72,6 +73,13 @@ pub const GRAZE: f64 = 1e-6;
 /// coefficients of each length are built once (`Splitting::retime`).
 pub const RUNGS: f64 = 8.0;
 pub const RUNGS_MAX: usize = 8 * 40;
+/// Rung k of the ladder from `top`: top 2^(-k/RUNGS). The graded mesh's
+/// modal step lengths and `adaptive`'s nominal steps both, so that a
+/// nominal step is a ladder length exactly.
+pub fn rung(top: f64, k: usize) -> f64 {
+    top * (-(k as f64) / RUNGS).exp2()
+}
+
 /// Newton iterations of one landing, and locate rounds of one step.
 const NEWTON_MAX: usize = 40;
 const ROUNDS_MAX: usize = 8;
@@ -87,46 +95,72 @@ struct Contact {
     gap: f64,
 }
 
-/// Contacts in index order, as runs of interior ones (contact j0 + i
-/// between granules g0 + i and g0 + i + 1) and single boundary ones: the
-/// per-step scans go over runs as plain slices, four contacts at a time,
-/// and look at one contact alone only where some of the four need it.
+/// Contacts in index order, as runs of at least four interior ones
+/// (contact j0 + i between granules g0 + i and g0 + i + 1) and single
+/// others (boundary contacts, shorter runs): the per-step scans go over
+/// runs as plain slices, four contacts at a time, and take a single one
+/// in all four lanes.
 #[derive(Clone, Copy)]
 enum Segment {
     Run { j0: usize, g0: usize, len: usize },
-    Boundary(usize),
+    Single(usize),
 }
 
+/// Lanes i .. i + 4 of x.
 #[inline(always)]
 fn ld(x: &[f64], i: usize) -> f64x4 {
     f64x4::from(<[f64; 4]>::try_from(&x[i..i + 4]).expect("four lanes"))
 }
 
-/// Indices i of 0..len where `hit(i)`, offset by j0, appended to `out`:
-/// four contacts at a time tested as a whole by `hits4` (vector lanes, no
-/// branch), one by one by `hit` only where some lane has a hit. `hits4`
-/// and `hit` must be the same arithmetic.
+/// Indices i of 0..len (len >= 4) where lane i - b of `hits4(b)` is set,
+/// offset by j0, appended to `out`: four contacts a vector, with no branch
+/// per contact where none of the four has a hit. `hits4(b)` reads lanes
+/// b .. b + 4 of its slices, so the last, partial group is read as the
+/// four ending at len with the lanes before the group masked.
 #[inline(always)]
-fn push_hits(
-    out: &mut Vec<usize>,
-    j0: usize,
-    len: usize,
-    hits4: impl Fn(usize) -> f64x4,
-    hit: impl Fn(usize) -> bool,
-) {
-    let full = len - len % 4;
-    for base in (0..full).step_by(4) {
-        if hits4(base).any() {
-            out.extend((base..base + 4).filter(|&i| hit(i)).map(|i| j0 + i));
+fn push_hits<F: Fn(usize) -> f64x4>(out: &mut Vec<usize>, j0: usize, len: usize, hits4: F) {
+    for base in (0..len).step_by(4) {
+        let b = base.min(len - 4);
+        let mask = hits4(b).move_mask() & !((1 << (base - b)) - 1);
+        if mask != 0 {
+            out.extend((0..4).filter(|l| mask & (1 << l) != 0).map(|l| j0 + b + l));
         }
     }
-    out.extend((full..len).filter(|&i| hit(i)).map(|i| j0 + i));
+}
+
+/// Lanes whose contact may have had an event over a step: its overlap d1
+/// is on the other side of zero than its state says (d1 sign < 0, sign +1
+/// closed and -1 open), or its rate changed sign from w0 to w1 (an
+/// interior extremum, `hidden_crossing`).
+#[inline(always)]
+fn event4(sign: f64x4, d1: f64x4, w0: f64x4, w1: f64x4) -> f64x4 {
+    let z = f64x4::ZERO;
+    (d1 * sign).cmp_lt(z) | (w0.cmp_gt(z) ^ w1.cmp_gt(z))
+}
+
+/// Lanes whose closed contact may shape a step from time t (`mesh_step`):
+/// inside its onset window, or with a release that the overlap's
+/// quadratic d + w r + a r^2/2 does not rule out within a window and that
+/// is not grazing (`release_in`'s own first test, so that contacts at rest
+/// need no look either).
+#[inline(always)]
+fn near4(
+    (t, window, g2): (f64, f64, f64),
+    sign: f64x4,
+    onset: f64x4,
+    (d, w, a): (f64x4, f64x4, f64x4),
+) -> f64x4 {
+    let (z, wv) = (f64x4::ZERO, f64x4::splat(window));
+    let bound = (w.abs() + f64x4::splat(0.5) * a.abs() * wv) * wv;
+    let release = d.cmp_le(bound * f64x4::splat(1.0 + 1e-9))
+        & (w * w - f64x4::splat(2.0) * a * d).cmp_gt(f64x4::splat(g2));
+    sign.cmp_gt(z) & ((f64x4::splat(t) - onset).cmp_lt(wv) | release)
 }
 
 /// The per-contact bookkeeping of a `Graded` at one step (`save`).
 #[derive(Clone, Default)]
 pub struct Memo {
-    closed: Vec<bool>,
+    sign: Vec<f64>,
     onset: Vec<f64>,
     arel: Vec<f64>,
     prev: f64,
@@ -163,9 +197,8 @@ pub struct Graded {
     ds: f64,
     w_graze: f64,
     contacts: Vec<Contact>,
-    closed: Vec<bool>,
-    /// `closed` as +1 (closed) and -1 (open), for the vector scans: a
-    /// contact flipped where d sign < 0. Set with `closed` (`sync_sign`).
+    /// Per contact +1 closed, -1 open (a number, for the vector scans: the
+    /// contact flipped where d sign < 0; `closed(j)` reads it).
     sign: Vec<f64>,
     /// Time of the contact's last landed onset (-inf: none to grade after).
     onset: Vec<f64>,
@@ -226,7 +259,6 @@ impl Graded {
             window,
             ds: h / (q * window.powf((q - 1.0) / q)),
             w_graze: GRAZE * v_ref,
-            closed: vec![false; n],
             sign: vec![-1.0; n],
             onset: vec![f64::NEG_INFINITY; n],
             arel: vec![0.0; n],
@@ -235,9 +267,7 @@ impl Graded {
             start_q: Vec::new(),
             start_v: Vec::new(),
             ladder: if matches!(model.boundary, BoundaryModel::Modal(_)) {
-                (0..RUNGS_MAX)
-                    .map(|k| h * (-(k as f64) / RUNGS).exp2())
-                    .collect()
+                (0..RUNGS_MAX).map(|k| rung(h, k)).collect()
             } else {
                 Vec::new()
             },
@@ -281,7 +311,7 @@ impl Graded {
     /// Copy the per-contact bookkeeping and step counts into `m` (the
     /// controller's rejected steps go back to it).
     pub fn save(&self, m: &mut Memo) {
-        m.closed.clone_from(&self.closed);
+        m.sign.clone_from(&self.sign);
         m.onset.clone_from(&self.onset);
         m.arel.clone_from(&self.arel);
         m.prev = self.prev;
@@ -289,8 +319,7 @@ impl Graded {
     }
 
     pub fn recall(&mut self, m: &Memo) {
-        self.closed.clone_from(&m.closed);
-        self.sync_sign();
+        self.sign.clone_from(&m.sign);
         self.onset.clone_from(&m.onset);
         self.arel.clone_from(&m.arel);
         self.prev = m.prev;
@@ -315,7 +344,7 @@ impl Graded {
     pub fn consistent(&self, s: &State) -> bool {
         (0..self.contacts.len()).all(|j| {
             let d = s.d[self.contacts[j].g];
-            if self.closed[j] {
+            if self.closed(j) {
                 d >= 0.0
             } else {
                 d <= 0.0
@@ -327,9 +356,9 @@ impl Graded {
     /// relative acceleration, for a checkpoint.
     pub fn contact_arrays(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         (
-            self.closed
+            self.sign
                 .iter()
-                .map(|&c| f64::from(u8::from(c)))
+                .map(|&x| f64::from(u8::from(x > 0.0)))
                 .collect(),
             self.onset.clone(),
             self.arel.clone(),
@@ -358,10 +387,9 @@ impl Graded {
             None if q.is_empty() && v.is_empty() => {}
             _ => return Err(format!("it holds {} modes", q.len())),
         }
-        for (c, &x) in self.closed.iter_mut().zip(closed) {
-            *c = x != 0.0;
+        for (j, &x) in closed.iter().enumerate() {
+            self.set_closed(j, x != 0.0);
         }
-        self.sync_sign();
         self.onset.copy_from_slice(onset);
         self.arel.copy_from_slice(arel);
         self.prev = prev;
@@ -381,13 +409,12 @@ impl Graded {
             // touching at rest counts as closed: a contact that starts
             // loading from rest with zero overlap and rate is smooth there
             // (its overlap grows as a high power of time)
-            self.closed[j] = d > 0.0 || (d == 0.0 && w >= 0.0);
+            self.set_closed(j, d > 0.0 || (d == 0.0 && w >= 0.0));
             if d == 0.0 && w > self.w_graze {
                 self.onset[j] = s.t;
             }
             self.arel[j] = self.accel(s, j, None, 0.0);
         }
-        self.sync_sign();
         if let Some((q, v)) = self.scheme.pair_mut() {
             self.start_q = q.clone();
             self.start_v = v.clone();
@@ -417,10 +444,13 @@ impl Graded {
         }
     }
 
-    fn sync_sign(&mut self) {
-        for (x, &c) in self.sign.iter_mut().zip(&self.closed) {
-            *x = if c { 1.0 } else { -1.0 };
-        }
+    #[inline]
+    fn closed(&self, j: usize) -> bool {
+        self.sign[j] > 0.0
+    }
+
+    fn set_closed(&mut self, j: usize, closed: bool) {
+        self.sign[j] = if closed { 1.0 } else { -1.0 };
     }
 
     /// Every contact's relative acceleration at the end of a step of h.
@@ -433,7 +463,7 @@ impl Graded {
                         *x = a[i] - a[i + 1];
                     }
                 }
-                Segment::Boundary(j) => self.arel[j] = self.accel(s, j, Some(&self.start), h),
+                Segment::Single(j) => self.arel[j] = self.accel(s, j, Some(&self.start), h),
             }
         }
     }
@@ -448,13 +478,10 @@ impl Graded {
         s.u[c.g].abs() + other.abs() + c.gap.abs()
     }
 
+    /// The overlap of contact j is on the other side of zero than its
+    /// state says (`event4`'s first test).
     fn flipped(&self, s: &State, j: usize) -> bool {
-        let d = s.d[self.contacts[j].g];
-        if self.closed[j] {
-            d < 0.0
-        } else {
-            d > 0.0
-        }
+        s.d[self.contacts[j].g] * self.sign[j] < 0.0
     }
 
     /// Time from now to the release of closed contact j predicted from its
@@ -480,40 +507,24 @@ impl Graded {
     /// does not rule out within a window (d + w r + a r^2/2 > 0 over all
     /// of it for the rest: most closed contacts, most steps).
     fn watched(&mut self, s: &State) {
-        let (t, window, g2) = (s.t, self.window, self.w_graze * self.w_graze);
-        // `release_in`'s own first test (no real root faster than grazing)
-        // is repeated here: contacts at rest then need no look either
-        let near = |closed: bool, onset: f64, d: f64, w: f64, a: f64| {
-            let bound = (w.abs() + 0.5 * a.abs() * window) * window;
-            let release = (d <= bound * (1.0 + 1e-9)) & (w * w - 2.0 * a * d > g2);
-            closed & ((t - onset < window) | release)
-        };
+        let at = (s.t, self.window, self.w_graze * self.w_graze);
         self.watch.clear();
         for seg in &self.segments {
             match *seg {
                 Segment::Run { j0, g0, len } => {
                     let (d, v) = (&s.d[g0..g0 + len], &s.v[g0..=g0 + len]);
-                    let (cl, on) = (&self.closed[j0..j0 + len], &self.onset[j0..j0 + len]);
+                    let (sg, on) = (&self.sign[j0..j0 + len], &self.onset[j0..j0 + len]);
                     let ar = &self.arel[j0..j0 + len];
-                    let sg = &self.sign[j0..j0 + len];
-                    let (z, tv, wv) = (f64x4::ZERO, f64x4::splat(t), f64x4::splat(window));
-                    let (half, g2v) = (f64x4::splat(0.5), f64x4::splat(g2));
-                    let (slack, two) = (f64x4::splat(1.0 + 1e-9), f64x4::splat(2.0));
-                    let near4 = |i: usize| {
-                        let (dd, a) = (ld(d, i), ld(ar, i));
+                    push_hits(&mut self.watch, j0, len, |i| {
                         let w = ld(v, i) - ld(v, i + 1);
-                        let bound = (w.abs() + half * a.abs() * wv) * wv;
-                        let release = dd.cmp_le(bound * slack) & (w * w - two * a * dd).cmp_gt(g2v);
-                        ld(sg, i).cmp_gt(z) & ((tv - ld(on, i)).cmp_lt(wv) | release)
-                    };
-                    push_hits(&mut self.watch, j0, len, near4, |i| {
-                        near(cl[i], on[i], d[i], v[i] - v[i + 1], ar[i])
+                        near4(at, ld(sg, i), ld(on, i), (ld(d, i), w, ld(ar, i)))
                     });
                 }
-                Segment::Boundary(j) => {
-                    let c = &self.contacts[j];
-                    let w = s.v[c.g] - s.wdot_c[c.chain];
-                    if near(self.closed[j], self.onset[j], s.d[c.g], w, self.arel[j]) {
+                Segment::Single(j) => {
+                    let (d, w) = (s.d[self.contacts[j].g], self.rate(s, j));
+                    let [sign, onset, d, w, a] =
+                        [self.sign[j], self.onset[j], d, w, self.arel[j]].map(f64x4::splat);
+                    if near4(at, sign, onset, (d, w, a)).any() {
                         self.watch.push(j);
                     }
                 }
@@ -608,7 +619,7 @@ impl Graded {
         hi: f64,
         guess: f64,
     ) -> Result<f64, RunError> {
-        let before = if self.closed[j] { 1.0 } else { -1.0 };
+        let before = self.sign[j];
         let (mut lo, mut up) = (0.0, hi);
         let mut h = guess.clamp(1e-3 * hi, 0.999 * hi);
         for _ in 0..NEWTON_MAX {
@@ -678,7 +689,7 @@ impl Graded {
                         }
                     }
                 } else if let Some(th) =
-                    hidden_crossing(d0, w0, d1, w1, hi, self.closed[j], self.w_graze)
+                    hidden_crossing(d0, w0, d1, w1, hi, self.closed(j), self.w_graze)
                 {
                     hidden = hidden.min(th * hi);
                 }
@@ -710,7 +721,6 @@ impl Graded {
         // landing only a contact that flipped can have one, and each is
         // among the last round's candidates.
         let t_new = if last { t_end } else { t + hi };
-        let events = self.stats.events;
         let all = landed || self.cand.len() == n;
         for i in 0..if all { n } else { self.cand.len() } {
             let j = if all { i } else { self.cand[i] };
@@ -724,19 +734,16 @@ impl Graded {
             let exact = landed && self.at_zero(s, j, hi);
             if significant && exact {
                 self.stats.landings += 1;
-                self.closed[j] = !self.closed[j];
-                self.onset[j] = if self.closed[j] {
+                self.set_closed(j, !self.closed(j));
+                self.onset[j] = if self.closed(j) {
                     t_new
                 } else {
                     f64::NEG_INFINITY
                 };
             } else {
-                self.closed[j] = s.d[self.contacts[j].g] > 0.0;
+                self.set_closed(j, s.d[self.contacts[j].g] > 0.0);
                 self.onset[j] = f64::NEG_INFINITY;
             }
-        }
-        if self.stats.events > events {
-            self.sync_sign();
         }
         self.accelerations(s, hi);
         self.prev = hi;
@@ -754,31 +761,22 @@ impl Graded {
     fn candidates(&mut self, s: &State) {
         self.cand.clear();
         let start = &self.start;
-        let event = |closed: bool, d1: f64, w0: f64, w1: f64| {
-            let flipped = if closed { d1 < 0.0 } else { d1 > 0.0 };
-            flipped | ((w0 > 0.0) != (w1 > 0.0))
-        };
         for seg in &self.segments {
             match *seg {
                 Segment::Run { j0, g0, len } => {
                     let d = &s.d[g0..g0 + len];
                     let (v0, v1) = (&start.v[g0..=g0 + len], &s.v[g0..=g0 + len]);
-                    let cl = &self.closed[j0..j0 + len];
                     let sg = &self.sign[j0..j0 + len];
-                    let z = f64x4::ZERO;
-                    let event4 = |i: usize| {
+                    push_hits(&mut self.cand, j0, len, |i| {
                         let (w0, w1) = (ld(v0, i) - ld(v0, i + 1), ld(v1, i) - ld(v1, i + 1));
-                        (ld(d, i) * ld(sg, i)).cmp_lt(z) | (w0.cmp_gt(z) ^ w1.cmp_gt(z))
-                    };
-                    push_hits(&mut self.cand, j0, len, event4, |i| {
-                        event(cl[i], d[i], v0[i] - v0[i + 1], v1[i] - v1[i + 1])
+                        event4(ld(sg, i), ld(d, i), w0, w1)
                     });
                 }
-                Segment::Boundary(j) => {
-                    let c = &self.contacts[j];
-                    let w0 = start.v[c.g] - start.wdot_c[c.chain];
-                    let w1 = s.v[c.g] - s.wdot_c[c.chain];
-                    if event(self.closed[j], s.d[c.g], w0, w1) {
+                Segment::Single(j) => {
+                    let (w0, w1) = (self.rate(start, j), self.rate(s, j));
+                    let d = s.d[self.contacts[j].g];
+                    let [sign, d, w0, w1] = [self.sign[j], d, w0, w1].map(f64x4::splat);
+                    if event4(sign, d, w0, w1).any() {
                         self.cand.push(j);
                     }
                 }
@@ -797,10 +795,10 @@ impl Graded {
     /// whose overlap ended on the old side of zero by round-off).
     fn crossed(&self, s: &State, j: usize) -> bool {
         let w = self.rate(s, j);
-        let towards = if self.closed[j] { w < 0.0 } else { w > 0.0 };
+        let towards = if self.closed(j) { w < 0.0 } else { w > 0.0 };
         towards && w.abs() > self.w_graze && {
             let d0 = self.start.d[self.contacts[j].g];
-            if self.closed[j] {
+            if self.closed(j) {
                 d0 > 0.0
             } else {
                 d0 < 0.0
@@ -809,23 +807,29 @@ impl Graded {
     }
 }
 
-/// The contacts as runs of consecutive interior ones and single boundary
-/// ones, in index order.
+/// The contacts as runs of at least four consecutive interior ones and
+/// single others, in index order.
 fn segments(contacts: &[Contact]) -> Vec<Segment> {
-    let mut out: Vec<Segment> = Vec::new();
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
     for (j, c) in contacts.iter().enumerate() {
-        match (c.right, out.last_mut()) {
-            (None, _) => out.push(Segment::Boundary(j)),
-            (Some(_), Some(Segment::Run { j0, g0, len }))
-                if *j0 + *len == j && *g0 + *len == c.g =>
+        match runs.last_mut() {
+            Some((j0, g0, len))
+                if c.right.is_some()
+                    && contacts[*j0].right.is_some()
+                    && *j0 + *len == j
+                    && *g0 + *len == c.g =>
             {
                 *len += 1;
             }
-            (Some(_), _) => out.push(Segment::Run {
-                j0: j,
-                g0: c.g,
-                len: 1,
-            }),
+            _ => runs.push((j, c.g, 1)),
+        }
+    }
+    let mut out = Vec::new();
+    for (j0, g0, len) in runs {
+        if len >= 4 && contacts[j0].right.is_some() {
+            out.push(Segment::Run { j0, g0, len });
+        } else {
+            out.extend((j0..j0 + len).map(Segment::Single));
         }
     }
     out
@@ -914,6 +918,33 @@ fn hidden_crossing(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two chains end to end on a wall: 6 granules (5 interior contacts and
+    /// a boundary one), then 3 (2 interior, too few for a run, and a
+    /// boundary one).
+    #[test]
+    fn segments_are_runs_of_four_or_more_interior_contacts() {
+        let c = |g: usize, interior: bool, chain: usize| Contact {
+            g,
+            right: interior.then_some(g + 1),
+            chain,
+            gap: 0.0,
+        };
+        let mut contacts: Vec<Contact> = (0..5).map(|g| c(g, true, 0)).collect();
+        contacts.push(c(5, false, 0));
+        contacts.extend([c(6, true, 1), c(7, true, 1), c(8, false, 1)]);
+        let got: Vec<String> = segments(&contacts)
+            .iter()
+            .map(|s| match *s {
+                Segment::Run { j0, g0, len } => format!("run {j0} {g0} {len}"),
+                Segment::Single(j) => format!("single {j}"),
+            })
+            .collect();
+        assert_eq!(
+            got,
+            ["run 0 0 5", "single 5", "single 6", "single 7", "single 8"]
+        );
+    }
 
     #[test]
     fn hermite_root_of_a_line_is_exact() {
