@@ -207,6 +207,16 @@ impl Iterative {
         let mut sn = Vec::with_capacity(n);
         let mut alpha = Vec::with_capacity(n);
         let mut beta = Vec::with_capacity(n);
+        // threads (a pool) only for the single-chain pass the boundary takes:
+        // several chains' passes stay on one thread
+        let damped = !set.gamma.is_empty();
+        let pass_threads = |used: bool| {
+            if used && nc == 1 {
+                parallel(n, solver.threads)
+            } else {
+                1
+            }
+        };
         let mut me = Iterative {
             q: vec![0.0; padded(n)],
             v: vec![0.0; padded(n)],
@@ -233,17 +243,16 @@ impl Iterative {
             acc_w: vec![0.0; nc],
             acc_t: vec![0.0; nc],
             acc_r: vec![0.0; nc],
-            partials: Partials::new(padded(n) / LANES, parallel(n, solver.threads)),
+            partials: Partials::new(padded(n) / LANES, pass_threads(!damped)),
             damp: Vec::new(),
             dblocks: Vec::new(),
             gm: Vec::new(),
             acc_d: 0.0,
             acc_g: 0.0,
-            partials_d: Partials::new(padded(n) / LANES, parallel(n, solver.threads)),
+            partials_d: Partials::new(padded(n) / LANES, pass_threads(damped)),
             p_const: 0.0,
             p_boundary: 0.0,
         };
-        let damped = !set.gamma.is_empty();
         let mut cv = Vec::with_capacity(if damped { n } else { 0 });
         let mut gamma = Vec::with_capacity(if damped { n } else { 0 });
         for k in 0..n {

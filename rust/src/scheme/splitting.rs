@@ -367,6 +367,16 @@ impl Splitting {
                 }
             })
             .collect();
+        // threads (a pool) only for the single-chain pass the boundary takes:
+        // several chains' passes stay on one thread
+        let damped = !set.gamma.is_empty();
+        let pass_threads = |used: bool| {
+            if used && nc == 1 {
+                parallel(n, threads)
+            } else {
+                1
+            }
+        };
         let mut gm: Vec<f64> = set
             .gamma
             .iter()
@@ -405,7 +415,7 @@ impl Splitting {
             f_old: vec![0.0; nc],
             acc_w: vec![0.0; nc],
             acc_s: vec![0.0; nc],
-            partials: Partials::new(padded(n) / LANES, parallel(n, threads)),
+            partials: Partials::new(padded(n) / LANES, pass_threads(!damped)),
             omega: set.omega.clone(),
             fractions: fractions.to_vec(),
             timed: (h, h),
@@ -414,7 +424,7 @@ impl Splitting {
             cache_entries: 0,
             timed_cacheable: false,
             spare: None,
-            partials_d: Partials::new(padded(n) / LANES, parallel(n, threads)),
+            partials_d: Partials::new(padded(n) / LANES, pass_threads(damped)),
             gm,
             p_const,
             acc_d: 0.0,
