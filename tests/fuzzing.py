@@ -545,9 +545,11 @@ def run_case(scene: Any, report: Any = None, max_work: float | None = None, writ
         say("compile")
         info = parsed.info()
         if max_work is not None:
-            work = float(info.get("steps", 0)) * (float(info.get("modes", 0)) + float(info.get("granules", 0)) + 1.0)
+            # the adaptive controller's steps follow the fastest kept mode
+            steps = float(info.get("steps_estimate", info.get("steps", 0)))
+            work = steps * (float(info.get("modes", 0)) + float(info.get("granules", 0)) + 1.0)
             if work > max_work:
-                return Outcome("long", f"{info.get('steps')} steps x {info.get('modes')} modes", stage, info)
+                return Outcome("long", f"{steps:.0f} steps x {info.get('modes')} modes", stage, info)
         stage = "run"
         say("run", info)
         result = granrs.simulate(parsed, progress=False)

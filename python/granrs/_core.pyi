@@ -37,7 +37,7 @@ class SceneError(ValueError):
 class RunError(RuntimeError):
     """A run that had to stop: ``t`` is the scene time (None if it had not
     started) and ``reason`` a short name (``non_finite``, ``energy_bound``,
-    ``contact``, ``step_too_small``, ``internal``, ``output``)."""
+    ``contact``, ``step_too_small``, ``internal``, ``output``, ``memory``)."""
 
     t: float | None
     reason: str | None

@@ -244,13 +244,28 @@ def _scene_with_sets(scene: Any, specs: Sequence[str] | None) -> Any:
     return scene.with_values(values)
 
 
+def _check_out_name(out: str) -> None:
+    """A result folder's path goes into its files' metadata as UTF-8: a
+    name that is not valid UTF-8 (undecodable bytes, kept by Python as
+    surrogates) is a usage error before anything runs."""
+    try:
+        out.encode("utf-8")
+    except UnicodeEncodeError as err:
+        shown = out.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+        raise _Usage(f"--out {shown}: the name is not valid UTF-8") from err
+
+
 def _open_out(out: str, overwrite: bool) -> Any:
     """The run's result folder, opened (partial folder created) before
     anything runs: a destination that cannot be written is a usage error
     now, not after the run."""
     from .folder import ResultFolder
 
-    folder = ResultFolder(out, overwrite=overwrite)
+    _check_out_name(out)
+    try:
+        folder = ResultFolder(out, overwrite=overwrite)
+    except ValueError as err:
+        raise _Usage(f"--out {out}: {err}") from err
     try:
         return folder.open()
     except OSError as err:
@@ -351,7 +366,10 @@ def _check_sweep_out(out: str) -> None:
     creating anything, so that a sweep refused later leaves no folder."""
     import tempfile
 
+    _check_out_name(out)
     root = Path(os.path.abspath(out))
+    if not root.name:
+        raise _Usage(f"--out {out}: not usable as a result folder")
     if root.exists() and not root.is_dir():
         raise _Usage(f"--out {out}: exists and is not a folder")
     if (root / "summary.json").is_file() and not (root / "sweep.json").is_file():

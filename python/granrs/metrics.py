@@ -377,25 +377,29 @@ def flux_check(interface: pl.DataFrame, energy: pl.DataFrame | None, e_in: float
 
 
 def summarize(stats: Mapping[str, Any], tables: Mapping[str, pl.DataFrame | None]) -> dict[str, Any]:
-    """The summary of one run: the core's ``stats``, then the energy
-    partition (from the energy table when recorded, else from the stats'
-    end energies), then the breather metrics of chain 0 and the flux check
-    of the recorded tables (None without an interface table). Every key of
-    ``SUMMARY_KEYS`` is present.
+    """The summary of one run: the core's ``stats`` (with the energy
+    partition above the static state; the energy table or the stats' end
+    energies fill any fraction the stats lack), then the breather metrics
+    of chain 0 and the flux check of the recorded tables (None without an
+    interface table). Every key of ``SUMMARY_KEYS`` is present.
     """
     summary: dict[str, Any] = dict(stats)
     e_in = _finite_or_none(summary.get("e_in"))
     energy = tables.get("energy")
+    # The core's fractions are of the energies above the static state (of a
+    # precompressed scene), the energy table's columns hold the energies
+    # themselves: the table only fills fractions the core did not give.
     if energy is not None and energy.height > 0:
-        summary.update(energy_partition(energy, e_in if e_in is not None else 0.0))
-    else:
-        for key, end in (
-            ("transmitted_fraction", "e_boundary_end"),
-            ("reflected_fraction", "e_chains_end"),
-            ("interface_fraction", "e_interface_end"),
-        ):
+        for key, value in energy_partition(energy, e_in if e_in is not None else 0.0).items():
             if summary.get(key) is None:
-                summary[key] = _fraction(summary.get(end), e_in)
+                summary[key] = value
+    for key, end in (
+        ("transmitted_fraction", "e_boundary_end"),
+        ("reflected_fraction", "e_chains_end"),
+        ("interface_fraction", "e_interface_end"),
+    ):
+        if summary.get(key) is None:
+            summary[key] = _fraction(summary.get(end), e_in)
     interface = tables.get("interface")
     if interface is not None and e_in is not None:
         summary.update(breather_metrics(interface, e_in))

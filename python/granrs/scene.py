@@ -172,6 +172,18 @@ def _assign(data: dict[str, Any], key: str, value: Any, reference: dict[str, Any
             raise _refuse(key, f"'{parent}' is a value, not a table or list")
 
 
+
+def _read_text(path: str | os.PathLike[str]) -> str:
+    """A scene file's text: UTF-8 (TOML and JSON both are), or a SceneError
+    that says where it is not."""
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SceneError(
+            f"{path}: not UTF-8 text (byte 0x{data[err.start]:02x} at offset {err.start}); save the scene as UTF-8"
+        ) from err
+
 class Scene:
     """A validated scene. Construct from a dict, TOML or JSON; never mutated.
 
@@ -213,8 +225,9 @@ class Scene:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Scene:
-        """A scene from a TOML file (OSError if it cannot be read)."""
-        return cls.from_toml_str(Path(path).read_text(encoding="utf-8"), origin=str(path))
+        """A scene from a TOML file (OSError if it cannot be read; SceneError
+        if it is not UTF-8 text)."""
+        return cls.from_toml_str(_read_text(path), origin=str(path))
 
     @classmethod
     def from_json(cls, text_or_path: str | os.PathLike[str]) -> Scene:
@@ -222,7 +235,7 @@ class Scene:
         if isinstance(text_or_path, str) and text_or_path.lstrip().startswith("{"):
             text, origin = text_or_path, "scene"
         else:
-            text, origin = Path(text_or_path).read_text(encoding="utf-8"), str(text_or_path)
+            text, origin = _read_text(text_or_path), str(text_or_path)
         try:
             data = json.loads(text)
         except json.JSONDecodeError as err:

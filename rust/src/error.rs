@@ -62,6 +62,8 @@ pub enum RunError {
     Internal { message: String },
     #[error("cannot write results: {message}")]
     Output { message: String },
+    #[error("could not allocate {gb:.3} GB for {what}: the machine has less memory free than output.max_memory lets the plan take; lower output.max_memory, record less (output.every, output.granules, output.field_every), or write the run to a folder", gb = .bytes / 1e9)]
+    Memory { what: String, bytes: f64 },
 }
 
 impl RunError {
@@ -73,7 +75,7 @@ impl RunError {
             | RunError::Interrupted { t }
             | RunError::Contact { t, .. }
             | RunError::StepTooSmall { t, .. } => Some(*t),
-            RunError::Internal { .. } | RunError::Output { .. } => None,
+            RunError::Internal { .. } | RunError::Output { .. } | RunError::Memory { .. } => None,
         }
     }
     /// A short machine-readable name of the variant.
@@ -86,6 +88,7 @@ impl RunError {
             RunError::StepTooSmall { .. } => "step_too_small",
             RunError::Internal { .. } => "internal",
             RunError::Output { .. } => "output",
+            RunError::Memory { .. } => "memory",
         }
     }
 }

@@ -284,8 +284,23 @@ fn fastest_contact(chains: &[ChainParams], v_max: f64) -> f64 {
 
 /// Compile a scene into its model and the solver it asks for.
 pub fn compile(scene: &Scene) -> Result<(Model, Solver), SceneError> {
-    let model = compile_model(scene)?;
+    let mut model = compile_model(scene)?;
     let solver = Solver::for_scene(scene, &model)?;
+    if let (BoundaryModel::Modal(set), true) = (&model.boundary, solver.mollify) {
+        let lost = crate::scheme::splitting::filtered_compliance(set, solver.dt);
+        if lost > 0.01 {
+            // the step at which the filter keeps 99% of the compliance
+            let mut h = solver.dt;
+            while h > 0.0 && crate::scheme::splitting::filtered_compliance(set, h) > 0.01 {
+                h *= 0.5;
+            }
+            model.warnings.push(format!(
+                "solver.mollify takes the boundary modes faster than the step out of the contact, and they hold {:.0}% of its static compliance: the boundary acts stiffer than it is (too little energy transmitted). Use method = \"iterative\" (implicit contact, any step) or a step of at most {:.3e}",
+                100.0 * lost,
+                h * model.scale.time
+            ));
+        }
+    }
     crate::plan::check(scene, &model, &solver)?;
     Ok((model, solver))
 }
@@ -565,6 +580,23 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         }
     }
     let o = &scene.output;
+    if let Some(nb) = o.breather_granules {
+        if let Some((c, ch)) = chains
+            .iter()
+            .enumerate()
+            .find(|(_, ch)| nb as usize > ch.len)
+        {
+            // the window would be cut to the chain: not the n_b asked for
+            return Err(SceneError::new(
+                "output.breather_granules",
+                format!(
+                    "= {nb}: chain {c} has {} granules, and n_b counts granules of each chain",
+                    ch.len
+                ),
+            )
+            .with_allowed(format!("1 to {}", ch.len)));
+        }
+    }
     let output = OutputPlan {
         every: o.every as u64,
         energy: o.energy,
@@ -575,7 +607,9 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         } else {
             None
         },
-        breather_granules: o.breather_granules as usize,
+        breather_granules: o
+            .breather_granules
+            .unwrap_or(crate::scene::DEFAULT_BREATHER_GRANULES) as usize,
         max_memory: o.max_memory(),
     };
     let static_boundary = match &boundary {

@@ -50,6 +50,48 @@ pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
     set_bytes + n * per_mode
 }
 
+/// Bytes of the per-granule working set: the model's arrays, the state, the
+/// scheme's and controller's copies of it. Measured, as peak RSS over
+/// granules of a 10^7-granule chain on a wall with no tables (`cargo build
+/// --release --example` of a run, under `/usr/bin/time -f %M`): 157 B a
+/// granule for the fixed steps, 258 for graded6, 321 for adaptive; these
+/// counts of f64 round them up.
+pub fn granules_bytes(model: &Model, solver: &Solver) -> f64 {
+    let per = match solver.method {
+        Method::Iterative | Method::Splitting | Method::Splitting4 => 21.0,
+        Method::Graded4 | Method::Graded6 => 34.0,
+        Method::Adaptive => 42.0,
+    };
+    per * F64 * model.granules() as f64
+}
+
+/// The part of a plan that does not depend on what is recorded: modes (or
+/// kernel and history), the field evaluator and the granules' working set.
+pub fn fixed_bytes(model: &Model, solver: &Solver) -> f64 {
+    modes_bytes(model, solver) + field_eval_bytes(model) + granules_bytes(model, solver)
+}
+
+/// The steps a run will take, as far as they can be told before it: the
+/// fixed steps exactly; `adaptive`, which couples every kept mode to the
+/// contacts unfiltered, resolves the fastest one - about t_end w_max / 2
+/// steps when that is more than its largest step gives (a 6 x 6 plate of
+/// density 1e-12, w_max = 1.8e6, took 7.7e6 accepted steps over t_end =
+/// 10: w_max h = 2.3). The graded methods' extra mesh steps near events are
+/// not counted (docs/numerics.md: 0-40% on the scenes measured there).
+pub fn steps_estimate(model: &Model, solver: &Solver) -> f64 {
+    let steps = solver.steps as f64;
+    if solver.method != Method::Adaptive {
+        return steps;
+    }
+    let set = match &model.boundary {
+        BoundaryModel::Modal(set) => Some(set),
+        BoundaryModel::Response(b) => b.modes.as_ref(),
+        _ => None,
+    };
+    let w_max = set.map_or(0.0, |s| s.omega.iter().cloned().fold(0.0, f64::max));
+    steps.max((model.t_end * w_max / 2.0).ceil())
+}
+
 /// Bytes of the field evaluator (two sine tables, the mode grid and the
 /// result) - independent of the number of snapshots.
 pub fn field_eval_bytes(model: &Model) -> f64 {
@@ -76,8 +118,8 @@ pub fn field_eval_bytes(model: &Model) -> f64 {
 pub fn table_rows(model: &Model, solver: &Solver) -> Vec<(&'static str, f64, f64)> {
     let o = &model.output;
     let nc = model.chains.len() as f64;
-    // adaptive: steps are not known in advance; its records follow the
-    // largest step, a lower bound
+    // adaptive and graded runs keep their rows on the time grid of the
+    // nominal step (`solve::advance`), so these are theirs too
     let records = (solver.steps as f64 / o.every as f64).floor() + 2.0;
     let mut out = Vec::new();
     if o.energy {
@@ -130,9 +172,27 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
     }
     let modes = modes_bytes(model, solver);
     let field = field_eval_bytes(model);
-    if modes + field > limit {
+    let granules = granules_bytes(model, solver);
+    if modes + field + granules > limit {
         // the part that dominates names the key to change
         let response = matches!(model.boundary, BoundaryModel::Response(_));
+        if granules > modes.max(field) {
+            let longest = (0..model.chains.len())
+                .max_by_key(|&c| model.chains[c].len)
+                .unwrap_or(0);
+            let key = format!("chains.{longest}.granules");
+            return Err(SceneError::new(
+                key,
+                format!(
+                    "the run would need {} for its {} granules (and {} for the rest), above output.max_memory = {}: use fewer granules or raise output.max_memory",
+                    gb(granules),
+                    model.granules(),
+                    gb(modes + field),
+                    gb(limit)
+                ),
+            )
+            .with_allowed(format!("a plan of at most {}", gb(limit))));
+        }
         let key = if field > modes {
             "output.field_grid"
         } else if response {
@@ -172,7 +232,7 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
 /// run holds only one chunk of each table and is not limited by this).
 pub fn check_in_memory(model: &Model, solver: &Solver) -> Result<(), SceneError> {
     let limit = model.output.max_memory;
-    let fixed = modes_bytes(model, solver) + field_eval_bytes(model);
+    let fixed = fixed_bytes(model, solver);
     let tables = tables_bytes(model, solver);
     if fixed + tables > limit {
         let (name, _, _) = table_rows(model, solver)

@@ -96,8 +96,11 @@ pub fn start_run(
         Some(bytes) => Some(Checkpoint::from_bytes(&bytes).map_err(|e| to_py_err(py, e.into()))?),
         None => None,
     };
-    // two chunks in flight at most: the run waits for the writer
-    let (tx, rx) = sync_channel(2);
+    // a rendezvous: the run fills the next chunk while Python writes this
+    // one, and hands it over only when Python takes it - one chunk in
+    // writing and one in filling at most (a bound of 2 held four: 8.5x the
+    // in-memory peak with 4096 x 4096 field snapshots)
+    let (tx, rx) = sync_channel(0);
     let shared = Arc::new(Shared {
         cancel: AtomicBool::new(false),
         done: AtomicU64::new(0),

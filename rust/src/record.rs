@@ -3,6 +3,7 @@
 //! end of an in-memory run, or chunk by chunk when the run streams.
 
 use crate::boundary::field::FieldEval;
+use crate::error::RunError;
 use crate::model::Model;
 use crate::solver::Solver;
 use crate::state::State;
@@ -28,21 +29,32 @@ pub struct Table {
 }
 
 impl Table {
-    fn new(name: &'static str, cols: &[(&str, Kind, f64)], rows: usize) -> Table {
-        Table {
-            name,
-            columns: cols
-                .iter()
-                .map(|(n, kind, unit)| Column {
+    /// A table of these columns with room for `rows` rows, reserved up front
+    /// so that recording never grows a buffer (a doubling Vec needs up to
+    /// three times its rows while it moves); a reservation the machine
+    /// cannot give is a clean error, not an abort.
+    fn new(name: &'static str, cols: &[(&str, Kind, f64)], rows: usize) -> Result<Table, RunError> {
+        let columns = cols
+            .iter()
+            .map(|(n, kind, unit)| {
+                Ok(Column {
                     name: (*n).to_string(),
                     data: match kind {
-                        Kind::F => ColumnData::F64(Vec::with_capacity(rows)),
-                        Kind::I => ColumnData::I32(Vec::with_capacity(rows)),
+                        Kind::F => ColumnData::F64(reserved(name, rows)?),
+                        Kind::I => ColumnData::I32(reserved(name, rows)?),
                     },
                     unit: *unit,
                 })
-                .collect(),
-        }
+            })
+            .collect::<Result<_, RunError>>()?;
+        Ok(Table { name, columns })
+    }
+
+    fn capacity(&self) -> usize {
+        self.columns.first().map_or(0, |c| match &c.data {
+            ColumnData::F64(v) => v.capacity(),
+            ColumnData::I32(v) => v.capacity(),
+        })
     }
 
     pub fn num_rows(&self) -> usize {
@@ -81,22 +93,25 @@ impl Table {
     }
 
     /// An empty table of the same columns, reserving `rows`.
-    fn empty_like(&self, rows: usize) -> Table {
-        Table {
-            name: self.name,
-            columns: self
-                .columns
-                .iter()
-                .map(|c| Column {
+    fn empty_like(&self, rows: usize) -> Result<Table, RunError> {
+        let columns = self
+            .columns
+            .iter()
+            .map(|c| {
+                Ok(Column {
                     name: c.name.clone(),
                     data: match c.data {
-                        ColumnData::F64(_) => ColumnData::F64(Vec::with_capacity(rows)),
-                        ColumnData::I32(_) => ColumnData::I32(Vec::with_capacity(rows)),
+                        ColumnData::F64(_) => ColumnData::F64(reserved(self.name, rows)?),
+                        ColumnData::I32(_) => ColumnData::I32(reserved(self.name, rows)?),
                     },
                     unit: c.unit,
                 })
-                .collect(),
-        }
+            })
+            .collect::<Result<_, RunError>>()?;
+        Ok(Table {
+            name: self.name,
+            columns,
+        })
     }
 
     fn convert_to_scene_units(&mut self) {
@@ -108,6 +123,17 @@ impl Table {
             }
         }
     }
+}
+
+/// An empty Vec with room for `rows`, or the error that says which table
+/// the machine could not hold.
+fn reserved<T>(table: &str, rows: usize) -> Result<Vec<T>, RunError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(rows).map_err(|_| RunError::Memory {
+        what: format!("the {table} table"),
+        bytes: (rows * std::mem::size_of::<T>()) as f64,
+    })?;
+    Ok(v)
 }
 
 #[derive(Clone, Copy)]
@@ -122,23 +148,44 @@ pub struct Recorder {
     granules: Option<Table>,
     field: Option<(Table, FieldEval, Vec<f64>)>,
     breather_granules: usize,
+    /// Per chain, what `breather_energy` subtracts to be the energy above
+    /// the static state of a precompressed chain (docs/model.md,
+    /// Precompression): (F0, the static energy of the window's contacts,
+    /// the boundary's deflection under the chain at t = 0). Zeros without a
+    /// precompression, so the column is then the energy itself.
+    breather_static: Vec<(f64, f64, f64)>,
     /// Streaming: hand the rows out once a table holds this many.
     chunk: Option<usize>,
     /// Rows handed out so far, per table (energy, interface, granules, field).
     handed: [u64; 4],
 }
 
-/// Records a fixed-step run keeps (the adaptive method: at its largest step).
+/// Records a run keeps (adaptive and graded runs record on the time grid of
+/// the nominal step, so theirs are at most these too).
 pub fn records(model: &Model, solver: &Solver) -> u64 {
     solver.steps / model.output.every + 2
 }
 
-/// Rows reserved up front: the whole run when it is small, else a chunk -
-/// a long run grows its buffers instead of reserving them all at once.
-const RESERVE_ROWS: usize = 1 << 16;
+/// Rows a table holds at most: in memory, the whole run's (`records`
+/// records of `per` rows each, which the plan accepted); streamed, the first
+/// multiple of `per` at or past the chunk, when a chunk is handed out.
+fn capacity(records: u64, per: usize, chunk: Option<usize>) -> usize {
+    let total = (records as usize).saturating_mul(per);
+    match chunk {
+        Some(c) if per > 0 => total.min(c.div_ceil(per).saturating_mul(per)),
+        _ => total,
+    }
+}
 
 impl Recorder {
-    pub fn new(model: &Model, solver: &Solver, chunk: Option<usize>) -> Recorder {
+    /// `w0`: the boundary's deflection under each chain at t = 0 (the
+    /// static one of a precompressed scene).
+    pub fn new(
+        model: &Model,
+        solver: &Solver,
+        chunk: Option<usize>,
+        w0: &[f64],
+    ) -> Result<Recorder, RunError> {
         let s = &model.scale;
         let (t, l, v, f, e, p) = (
             s.time,
@@ -149,9 +196,7 @@ impl Recorder {
             s.power(),
         );
         let o = &model.output;
-        let n = (records(model, solver) as usize)
-            .min(chunk.unwrap_or(RESERVE_ROWS))
-            .min(RESERVE_ROWS);
+        let n = records(model, solver);
         let nc = model.chains.len();
         let energy = o.energy.then(|| {
             let mut cols: Vec<(String, Kind, f64)> = [
@@ -184,7 +229,7 @@ impl Recorder {
             }
             let refs: Vec<(&str, Kind, f64)> =
                 cols.iter().map(|(a, b, c)| (a.as_str(), *b, *c)).collect();
-            Table::new("energy", &refs, n)
+            Table::new("energy", &refs, capacity(n, 1, chunk))
         });
         let interface = o.interface.then(|| {
             Table::new(
@@ -200,7 +245,7 @@ impl Recorder {
                     ("breather_energy", Kind::F, e),
                     ("last_velocity", Kind::F, v),
                 ],
-                (n * nc).min(RESERVE_ROWS),
+                capacity(n, nc, chunk),
             )
         });
         let granules = o.granules.then(|| {
@@ -214,14 +259,14 @@ impl Recorder {
                     ("v", Kind::F, v),
                     ("force", Kind::F, f),
                 ],
-                (n * model.granules()).min(RESERVE_ROWS),
+                capacity(n, model.granules(), chunk),
             )
         });
         let field = match (&o.field, model.boundary.field_modes()) {
             (Some((grid, every)), Some(set)) => {
                 let eval = FieldEval::new(set, grid);
                 let pts = eval.xs.len() * eval.ys.len();
-                let snaps = (solver.steps / every) as usize + 2;
+                let snaps = solver.steps / every + 2;
                 let table = Table::new(
                     "field",
                     &[
@@ -230,21 +275,39 @@ impl Recorder {
                         ("y", Kind::F, l),
                         ("w", Kind::F, l),
                     ],
-                    (snaps * pts).min(RESERVE_ROWS.max(pts)),
-                );
+                    capacity(snaps, pts, chunk),
+                )?;
                 Some((table, eval, vec![0.0; set.len()]))
             }
             _ => None,
         };
-        Recorder {
+        let (energy, interface, granules) = (
+            energy.transpose()?,
+            interface.transpose()?,
+            granules.transpose()?,
+        );
+        Ok(Recorder {
             energy,
             interface,
             granules,
             field,
             breather_granules: o.breather_granules,
+            breather_static: model
+                .chains
+                .iter()
+                .enumerate()
+                .map(|(c, ch)| {
+                    let f0 = model.drives.as_ref().map_or(0.0, |d| d[c].f0);
+                    let first = ch.last() + 1 - o.breather_granules.min(ch.len);
+                    let e: f64 = (first..=ch.last())
+                        .map(|i| crate::precompression::static_energy(f0, model.k[i]))
+                        .sum();
+                    (f0, e, w0.get(c).copied().unwrap_or(0.0))
+                })
+                .collect(),
             chunk,
             handed: [0; 4],
-        }
+        })
     }
 
     fn tables(&self) -> [Option<&Table>; 4] {
@@ -268,8 +331,7 @@ impl Recorder {
 
     /// The rows recorded since the last chunk, in scene units; the buffers
     /// are emptied (and keep their capacity).
-    pub fn take_chunk(&mut self) -> Vec<Table> {
-        let reserve = self.chunk.unwrap_or(RESERVE_ROWS);
+    pub fn take_chunk(&mut self) -> Result<Vec<Table>, RunError> {
         let mut out = Vec::new();
         let slots: [Option<&mut Table>; 4] = [
             self.energy.as_mut(),
@@ -279,14 +341,16 @@ impl Recorder {
         ];
         for (i, slot) in slots.into_iter().enumerate() {
             if let Some(t) = slot {
-                let fresh = t.empty_like(reserve.min(t.num_rows().max(1)));
+                // the next chunk needs the room this one had (a chunk holds
+                // the same number of records); the full one is handed on
+                let fresh = t.empty_like(t.capacity())?;
                 let mut full = std::mem::replace(t, fresh);
                 self.handed[i] += full.num_rows() as u64;
                 full.convert_to_scene_units();
                 out.push(full);
             }
         }
-        out
+        Ok(out)
     }
 
     /// A resumed run continues the row counts of its checkpoint.
@@ -355,6 +419,13 @@ impl Recorder {
                     if g < last {
                         eb += crate::contact::hertz_potential(s.f[g], s.d[g]);
                     }
+                }
+                let (f0, e_static, w0) = self.breather_static[c];
+                if f0 > 0.0 {
+                    // the window's contacts' overlaps change by u_first - w in
+                    // all (they telescope); the static force's work through
+                    // them is not the breather's
+                    eb -= e_static + f0 * ((s.u[first] - w0) - (s.w_c[c] - w0));
                 }
                 tab.push(0, s.t);
                 tab.push_i(1, c as i32);

@@ -527,8 +527,10 @@ pub struct OutputSpec {
     pub field_grid: Option<Vec<i64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub field_every: Option<i64>,
-    #[serde(default = "default_breather_granules")]
-    pub breather_granules: i64,
+    /// None: the default n_b (`DEFAULT_BREATHER_GRANULES`, cut to a shorter
+    /// chain); a value given must fit every chain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub breather_granules: Option<i64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_memory: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -543,9 +545,7 @@ fn default_every() -> i64 {
 }
 pub const DEFAULT_FIELD_GRID: [i64; 2] = [64, 64];
 pub const DEFAULT_FIELD_EVERY: i64 = 100;
-fn default_breather_granules() -> i64 {
-    4
-}
+pub const DEFAULT_BREATHER_GRANULES: i64 = 4;
 
 impl Default for OutputSpec {
     fn default() -> Self {
@@ -557,7 +557,7 @@ impl Default for OutputSpec {
             field: false,
             field_grid: None,
             field_every: None,
-            breather_granules: default_breather_granules(),
+            breather_granules: None,
             max_memory: None,
             checkpoint_every: None,
         }
@@ -844,6 +844,12 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
             )
             .with_allowed(format!("(0, {min_half})")));
         }
+    }
+    if load == Load::Point && b.patch_radius.is_some() {
+        return Err(SceneError::new(
+            "boundary.patch_radius",
+            "does nothing with a point load (boundary.load = \"point\"): leave it out, or set load = \"disk\"",
+        ));
     }
     if load == Load::Disk && b.patch_radius.is_none() && units == Units::Scaled {
         return Err(SceneError::new(

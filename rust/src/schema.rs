@@ -526,13 +526,13 @@ pub const KEYS: &[Key] = &[
     key(S, "threads", Ty::Int(1, 4096), "threads inside one run: the modal pass is split over them when the boundary keeps at least 65,536 modes (results do not depend on the count); a sweep runs its points on one thread each unless this is given").default("all cores"),
     key(S, "max_energy_error", Ty::Float(POSITIVE), "a run whose relative energy error exceeds this stops with an error").default("0.1"),
     // output
-    key(O, "every", Ty::Int(1, 1_000_000_000_000), "keep every n-th step in the time series").default("10"),
+    key(O, "every", Ty::Int(1, 1_000_000_000_000), "keep every n-th step in the time series (adaptive and graded methods: the first step past each n nominal steps dt, an even grid in time)").default("10"),
     key(O, "energy", Ty::Bool, "the energy table").default("true"),
     key(O, "interface", Ty::Bool, "the per-chain interface table (not on a free end)").default("true (false on a free end)"),
     key(O, "granules", Ty::Bool, "the per-granule table (u, v, force)").default("false"),
     key(O, "field", Ty::Bool, "boundary field snapshots w(x, y, t) (flexible boundaries)").default("false"),
     key(O, "field_grid", Ty::Ints(2, 4096), "grid of the field snapshots, [nx, ny] ([nx] on a string); with field = true").default("[64, 64]"),
-    key(O, "field_every", Ty::Int(1, 1_000_000_000_000), "steps between field snapshots; with field = true").default("100"),
+    key(O, "field_every", Ty::Int(1, 1_000_000_000_000), "steps between field snapshots (adaptive and graded methods: nominal steps dt, as for every); with field = true").default("100"),
     key(O, "breather_granules", Ty::Int(1, 10_000_000), "n_b of the breather metrics: the last n_b granules of each chain").default("4"),
     key(
         O,

@@ -173,7 +173,7 @@ pub fn run(
         w0: s.w_c.clone(),
         p_boundary: s.p_diss_boundary,
     };
-    let mut rec = Recorder::new(model, solver, observer.stream_rows());
+    let mut rec = Recorder::new(model, solver, observer.stream_rows(), &book.w0)?;
     rec.record(model, &s);
     if rec.wants_field() {
         rec.record_field(model, &s, |q| stepper.modal_displacement(&s, q));
@@ -192,7 +192,7 @@ pub fn resume(
     let mut s = State::new(model);
     let mut stepper = Stepper::new(model, solver, &mut s)?;
     cp.restore(model, solver, &mut s, &mut stepper)?;
-    let mut rec = Recorder::new(model, solver, observer.stream_rows());
+    let mut rec = Recorder::new(model, solver, observer.stream_rows(), &cp.book.w0)?;
     rec.resume_counts(&cp.rows);
     advance(model, solver, s, stepper, cp.book.clone(), rec, observer)
 }
@@ -229,8 +229,13 @@ fn balance_powers(model: &Model, s: &State) -> [f64; 3] {
 /// the static force's work through it: zero at rest, and of second order
 /// in the departure from equilibrium (the static force's work on the
 /// boundary is not transmitted energy).
-fn dynamic_partition(model: &Model, s: &State, book: &Bookkeeping) -> (f64, f64, f64) {
-    let (mut chains, mut iface, mut boundary) = (0.0, 0.0, s.e_boundary - book.eb0);
+fn dynamic_partition(model: &Model, s: &State, book: &Bookkeeping) -> Partition {
+    let nc = model.chains.len();
+    let mut p = Partition {
+        chains: Vec::with_capacity(nc),
+        interfaces: Vec::with_capacity(nc),
+        boundary: s.e_boundary - book.eb0,
+    };
     for (c, ch) in model.chains.iter().enumerate() {
         let f0 = model.drives.as_ref().map_or(0.0, |d| d[c].f0);
         let w0 = book.w0.get(c).copied().unwrap_or(0.0);
@@ -241,11 +246,21 @@ fn dynamic_partition(model: &Model, s: &State, book: &Bookkeeping) -> (f64, f64,
             .map(|i| crate::precompression::static_energy(f0, model.k[i]))
             .sum();
         let last = crate::precompression::static_energy(f0, model.k[ch.last()]);
-        chains += s.kinetic[c] + s.potential[c] - inner - f0 * (du_first - du_last);
-        iface += s.interface[c] - last - f0 * (du_last - dw);
-        boundary -= f0 * dw;
+        p.chains
+            .push(s.kinetic[c] + s.potential[c] - inner - f0 * (du_first - du_last));
+        p.interfaces
+            .push(s.interface[c] - last - f0 * (du_last - dw));
+        p.boundary -= f0 * dw;
     }
-    (chains, iface, boundary)
+    p
+}
+
+/// The energies above the static state, per chain and of the boundary
+/// (`dynamic_partition`).
+struct Partition {
+    chains: Vec<f64>,
+    interfaces: Vec<f64>,
+    boundary: f64,
 }
 
 /// |E + D - W - E0|: the departure from the energy balance.
@@ -284,6 +299,21 @@ fn advance(
     let done = |n: u64, s: &State| match solver.method {
         Method::Adaptive | Method::Graded4 | Method::Graded6 => s.t >= t_end,
         _ => n == solver.steps,
+    };
+    // Whether a step that ended at t (from t_prev, the n-th) is kept by a
+    // table of every k-th step: fixed steps count steps; variable ones
+    // (adaptive, graded) keep the first step past each multiple of k
+    // nominal steps - a grid in time, so their rows are the plan's (the
+    // uniform run's) whatever steps they take, and evenly spaced
+    let variable = !matches!(stepper, Stepper::Fixed(_));
+    let grid = solver.dt;
+    let due = |n: u64, t_prev: f64, t: f64, k: u64| {
+        if variable {
+            let span = k as f64 * grid;
+            (t / span).floor() > (t_prev / span).floor()
+        } else {
+            n.is_multiple_of(k)
+        }
     };
     let mut last = done(n, &s);
     while !last {
@@ -336,23 +366,23 @@ fn advance(
             *p = pn;
         }
         let mut recorded = false;
-        if n.is_multiple_of(every) || last {
+        if due(n, t_prev, s.t, every) || last {
             rec.record(model, &s);
             recorded = true;
         }
         if let Some(fe) = field_every {
-            if n.is_multiple_of(fe) || last {
+            if due(n, t_prev, s.t, fe) || last {
                 rec.record_field(model, &s, |q| stepper.modal_displacement(&s, q));
                 recorded = true;
             }
         }
         // a chunk can only fill on a step that recorded
-        if recorded && rec.chunk_full() && !observer.rows(rec.take_chunk()) {
+        if recorded && rec.chunk_full() && !observer.rows(rec.take_chunk()?) {
             return Err(RunError::Interrupted { t: s.t });
         }
         if let Some(ce) = checkpoint_every {
             if n.is_multiple_of(ce) && !last {
-                if rec.is_streaming() && !observer.rows(rec.take_chunk()) {
+                if rec.is_streaming() && !observer.rows(rec.take_chunk()?) {
                     return Err(RunError::Interrupted { t: s.t });
                 }
                 book.steps = n;
@@ -367,7 +397,7 @@ fn advance(
             return Err(RunError::Interrupted { t: s.t });
         }
     }
-    if rec.is_streaming() && !observer.rows(rec.take_chunk()) {
+    if rec.is_streaming() && !observer.rows(rec.take_chunk()?) {
         return Err(RunError::Interrupted { t: s.t });
     }
     observer.tick(t_end, t_end);
@@ -465,7 +495,8 @@ fn summarize(
     let e_iface: f64 = s.interface.iter().sum();
     // the fractions: of the energies above the static state (without a
     // precompression, the energies themselves: every static term is 0)
-    let (f_chains, f_iface, f_boundary) = dynamic_partition(model, s, book);
+    let part = dynamic_partition(model, s, book);
+    let (f_chains, f_iface): (f64, f64) = (part.chains.iter().sum(), part.interfaces.iter().sum());
     let is_modal = matches!(
         model.boundary,
         BoundaryModel::Modal(_) | BoundaryModel::Response(_)
@@ -484,9 +515,17 @@ fn summarize(
     put("e_boundary_end", num(s.e_boundary * eu));
     put("e_chains_end", num(e_chains * eu));
     put("e_interface_end", num(e_iface * eu));
-    put("transmitted_fraction", num(f_boundary / e_in));
+    put("transmitted_fraction", num(part.boundary / e_in));
     put("reflected_fraction", num(f_chains / e_in));
     put("interface_fraction", num(f_iface / e_in));
+    if model.chains.len() > 1 {
+        // per chain, above the static state like the totals (the energy
+        // table's per-chain columns hold the energies themselves)
+        for (c, (ch, ifc)) in part.chains.iter().zip(&part.interfaces).enumerate() {
+            put(&format!("reflected_fraction_{c}"), num(ch / e_in));
+            put(&format!("interface_fraction_{c}"), num(ifc / e_in));
+        }
+    }
     put("energy_error", num(err_max));
     put(
         "energy_error_end",

@@ -149,8 +149,7 @@ fn mutated_scenes_are_refused_with_a_key_or_compile_cleanly() {
                     "case {case}: dt {}",
                     solver.dt
                 );
-                let fixed = granrs::plan::modes_bytes(&model, &solver)
-                    + granrs::plan::field_eval_bytes(&model);
+                let fixed = granrs::plan::fixed_bytes(&model, &solver);
                 assert!(
                     fixed <= model.output.max_memory,
                     "case {case}: plan {fixed} over the limit\n{text}"

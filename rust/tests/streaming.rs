@@ -64,9 +64,17 @@ fn scenes() -> Vec<String> {
     vec![
         small.clone(),
         edit(&small, &[("solver", "method", "\"splitting4\"")]),
-        // a tight tolerance: steps enough for the checkpoints
-        edit(&small, &[("solver", "method", "\"adaptive\"")])
-            .replace("dt = 0.01\n", "tolerance = 1e-12\n"),
+        // a tight tolerance: steps enough for the checkpoints (and a row
+        // every nominal step, Tc / 10, for chunks: variable steps record on
+        // the nominal step's time grid)
+        edit(
+            &small,
+            &[
+                ("solver", "method", "\"adaptive\""),
+                ("output", "every", "1"),
+            ],
+        )
+        .replace("dt = 0.01\n", "tolerance = 1e-12\n"),
         edit(&on_wall(&small), &[]),
         // the graded mesh's per-contact state goes into the checkpoint too
         edit(&small, &[("solver", "method", "\"graded4\"")]),

@@ -176,6 +176,17 @@ impl Adaptive {
                 self.level += 1;
             }
             let (level, h) = (self.level, self.h(self.level));
+            let t0 = s.t;
+            if t0 + 0.5 * h <= t0 && remaining - h <= 1e-12 * t_end.abs() {
+                // the last step, with no half step to compare it with (a
+                // run of a few subnormals): take it as it is
+                self.advance(model, s, level, 1)?;
+                s.t = t_end;
+                self.accepted += 1;
+                self.h_min = self.h_min.min(h);
+                self.h_max = self.h_max.max(h);
+                return Ok(());
+            }
             self.start.clone_from(s);
             self.modes_start.clone_from(&self.modes);
             self.advance(model, s, level, 1)?;
@@ -230,6 +241,8 @@ const DEEPEST: usize = graded::RUNGS_MAX - 2 * graded::RUNGS as usize;
 const GROW_RUNGS: usize = graded::RUNGS as usize;
 /// Round-off of a difference of two states, in ulps of their size.
 const ROUNDOFF: f64 = 16.0;
+/// The smallest positive f64 (a subnormal).
+const SUBNORMAL: f64 = 4.940_656_458_412_465_4e-324;
 /// Aim below the bound by this factor (fewer rejections).
 const SAFETY: f64 = 0.5;
 
@@ -378,7 +391,8 @@ impl GradedAdaptive {
     fn difference(&self, a: &State, b: &State) -> f64 {
         let mut d = 0.0f64;
         let mut at = |x: f64, y: f64, scale: f64| {
-            let noise = ROUNDOFF * f64::EPSILON * x.abs().max(y.abs());
+            // (subnormal values carry an absolute round-off, one subnormal)
+            let noise = ROUNDOFF * (f64::EPSILON * x.abs().max(y.abs())).max(SUBNORMAL);
             d = d.max(((x - y).abs() - noise).max(0.0) / scale);
         };
         for (x, y) in a.u.iter().zip(&b.u) {
@@ -394,6 +408,12 @@ impl GradedAdaptive {
         d
     }
 
+    fn accept(&mut self, len: f64) {
+        self.accepted += 1;
+        self.h_min = self.h_min.min(len);
+        self.h_max = self.h_max.max(len);
+    }
+
     /// One accepted step, ending at or before `t_end`.
     pub fn step(&mut self, model: &Model, s: &mut State, t_end: f64) -> Result<(), RunError> {
         let p = self.graded.order();
@@ -407,6 +427,13 @@ impl GradedAdaptive {
             let landed = self.graded.stats.landings > landings;
             let (t0, t1) = (self.graded.start().0.t, s.t);
             let len = self.graded.prev();
+            if t1 >= t_end && !(t0 + 0.5 * len > t0 && t0 + 0.5 * len < t1) {
+                // the last step, with no half step strictly inside (a run of
+                // a few subnormals): nothing to compare it with, and no
+                // shorter step to take instead
+                self.accept(len);
+                return Ok(());
+            }
             // the step as taken, aside
             self.big.copy_from(s);
             if let Some((q, v)) = self.graded.scheme_mut().pair_mut() {
@@ -426,7 +453,9 @@ impl GradedAdaptive {
             s.t = t1;
             let err = self.difference(&self.big, s) * gain / (gain - 1.0);
             let bound = self.tol * h / self.contact_time;
-            let ratio = err / bound;
+            // (a bound that underflows, in a run of subnormal length, still
+            // takes an error of zero)
+            let ratio = if err == 0.0 { 0.0 } else { err / bound };
             if !ratio.is_finite() || ratio > 1.0 {
                 if self.level >= DEEPEST {
                     return Err(RunError::StepTooSmall { t: t0, h_min: len });
@@ -452,9 +481,7 @@ impl GradedAdaptive {
                 self.graded.took_halves();
                 self.halves += 1;
             }
-            self.accepted += 1;
-            self.h_min = self.h_min.min(len);
-            self.h_max = self.h_max.max(len);
+            self.accept(len);
             // the next nominal step from this one's error: err ~ h^(p+1)
             // against a bound ~ h, so ratio ~ h^p
             let up = if ratio > 0.0 {

@@ -39,8 +39,8 @@
 //!
 //! The window T0 is `WINDOW` times the scene's fastest Hertz contact time
 //! (`Model::contact_time`: every contact kind at twice the largest impact
-//! speed, from the masses and stiffnesses): fixed as h -> 0, which the order
-//! needs, and shorter than any contact, so a contact's onset and release
+//! speed, from the masses and stiffnesses), or t_end if the run is shorter:
+//! fixed as h -> 0, which the order needs, and shorter than any contact, so a contact's onset and release
 //! windows rarely overlap (where they do, the shorter step is taken).
 //!
 //! The boundary's modes move by their exact flow, which takes any step
@@ -230,7 +230,11 @@ impl Graded {
             2.0
         };
         let h = solver.dt;
-        let window = WINDOW * model.contact_time;
+        // no window longer than the run: its mesh meets the nominal step at
+        // the window's edge, and a run shorter than T0 would otherwise grade
+        // towards an edge it never reaches (a run of t_end << T0 whose
+        // nominal step is t_end took ~ (T0 / t_end)^((q-1)/q) mesh steps)
+        let window = (WINDOW * model.contact_time).min(model.t_end);
         let mut contacts = Vec::new();
         for (c, ch) in model.chains.iter().enumerate() {
             for g in ch.range() {
@@ -656,6 +660,11 @@ impl Graded {
         let t = s.t;
         let remaining = t_end - t;
         let (mut hi, _) = self.mesh_step(s);
+        if t + hi <= t {
+            // a mesh step below the resolution of t (its powers underflow in
+            // runs of a few subnormals): the shortest step that moves time
+            hi = t.next_up() - t;
+        }
         let mut last = false;
         if hi >= remaining {
             hi = remaining;
@@ -702,7 +711,15 @@ impl Graded {
                 continue;
             }
             let Some((j, guess)) = first else { break };
-            hi = self.land(model, s, j, hi, guess)?;
+            let h_land = self.land(model, s, j, hi, guess)?;
+            if t + h_land <= t {
+                // the event is at the step's start to round-off (a run of a
+                // few subnormal steps): landing on it would not move time,
+                // so the step is taken as it was, its events as grazing
+                self.trial(model, s, hi)?;
+                break;
+            }
+            hi = h_land;
             last = false;
             landed = true;
             // another contact changed before this one: locate it in (0, hi)

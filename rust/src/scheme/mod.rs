@@ -483,7 +483,9 @@ pub(crate) fn solve_boundary(
         // set_boundary_contact recomputes F from d; keep them identical
         *fj = set_boundary_contact(model, s, j, overlap[j]);
     }
-    if !info.residual.is_finite() || info.residual > 1e-6 {
+    // converged: the residual the solve was asked for, or 1e-6 when it asked
+    // for less (a solve that stalls on round-off short of 1e-12 is kept)
+    if !info.residual.is_finite() || info.residual > tol.max(1e-6) {
         let chain = (0..x.len())
             .max_by(|&a, &b| x[a].total_cmp(&x[b]))
             .unwrap_or(0);

@@ -82,6 +82,30 @@ pub fn mollifier(wh: f64) -> f64 {
     (-(0.5 * wh).powi(8)).exp()
 }
 
+/// The largest share, over the chains, of a contact's static compliance
+/// sum_k phi_k^2 / (M_k w_k^2) that the mollifier at step `h` takes out of
+/// the coupling (each mode enters it with the weight m(w h)^2). A boundary
+/// whose compliance lives in modes far faster than the step (a very light
+/// or stiff one) then acts as a wall: a stiff-light plate's transmitted
+/// fraction came out 0 against 0.063 from `iterative`.
+pub fn filtered_compliance(set: &ModalSet, h: f64) -> f64 {
+    let mut worst = 0.0f64;
+    for phi in &set.phi {
+        let (mut all, mut kept) = (0.0, 0.0);
+        for ((p, w), m) in phi.iter().zip(&set.omega).zip(&set.mass) {
+            let c = p * p / (m * w * w);
+            if c.is_finite() {
+                all += c;
+                kept += c * mollifier(w * h).powi(2);
+            }
+        }
+        if all > 0.0 {
+            worst = worst.max(1.0 - kept / all);
+        }
+    }
+    worst
+}
+
 /// Per-mode coefficients of one stage, LANES modes at a time (one memory
 /// stream; see the note on `iterative::Block`).
 ///
