@@ -43,9 +43,9 @@ def dead_pid() -> int:
 
 
 def host() -> str:
-    from granrs.folder import _host
+    from granrs.folder.siblings import host as this_host
 
-    return _host()
+    return this_host()
 
 
 def batch(start: int, stop: int) -> pa.RecordBatch:
@@ -404,6 +404,42 @@ def test_a_written_result_reads_back_the_same(tmp_path: Path) -> None:
     assert granrs.Scene.from_toml_str(meta["scene"]) == res.scene
     assert json.loads(meta["summary"])["steps"] == res.summary["steps"]
     assert granrs.Result.read(out).summary == back.summary
+
+
+def test_simulate_out_returns_the_result_load_gives(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scene = granrs.Scene(chain_scene(interface=True, granules=True))
+    written: list[str] = []
+    real_write_text = ResultFolder.write_text
+
+    def spy(self: ResultFolder, name: str, text: str) -> Path:
+        written.append(name)
+        return real_write_text(self, name, text)
+
+    built: list[object] = []
+    real_init = granrs.Scene.__init__
+
+    def counting_init(self: granrs.Scene, data: object) -> None:
+        built.append(data)
+        real_init(self, data)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ResultFolder, "write_text", spy)
+    monkeypatch.setattr(granrs.Scene, "__init__", counting_init)
+    res = granrs.simulate(scene, progress=False, out=tmp_path / "run")
+    monkeypatch.undo()
+    # scene.toml once, and the scene neither read back nor validated again
+    assert written.count("scene.toml") == 1 and built == []
+    assert (tmp_path / "run" / "scene.toml").read_text(encoding="utf-8") == scene.to_toml()
+    assert res._frames == {}  # tables are read from the folder when asked for
+    back = granrs.load(tmp_path / "run")
+    assert isinstance(res, granrs.Result) and isinstance(back, granrs.Result)
+    assert res.path == back.path == (tmp_path / "run").absolute()
+    assert res.scene == back.scene == scene
+    assert res.summary == back.summary and res.stats == back.stats
+    assert list(res.tables) == list(back.tables) == ["energy", "interface", "granules"]
+    for name, frame in back.tables.items():
+        assert_frame_equal(res.table(name), frame)
+    assert repr(res) == repr(back)
+    assert res.provenance() == back.provenance()
 
 
 def test_reading_what_is_not_a_result(tmp_path: Path) -> None:

@@ -10,13 +10,29 @@ boundaries. A Rust core (``granrs._core``) with this thin Python layer.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+from typing import Any
+
 from . import accuracy, chains, folder, metrics, spectra
 from ._core import RunError, SceneError
 from .folder import ResultFolder
-from .result import Result, granrs_version, load
+from .result import Result, granrs_version
 from .scene import Scene, builtin_scenes
 from .solve import simulate
-from .sweep import sweep
+from .sweep import SweepResult, sweep
+from .sweep.layout import SWEEP_FILE
+
+
+def load(directory: str | os.PathLike[str]) -> Any:
+    """Read a result folder back: a :class:`Result` for a run (``granrs
+    run``, :meth:`Result.write`, a sweep point), a
+    :class:`granrs.sweep.SweepResult` for a sweep folder."""
+    root = Path(directory)
+    if (root / SWEEP_FILE).is_file():
+        return SweepResult.read(root)
+    return Result.read(root)
+
 
 
 __version__: str = granrs_version()

@@ -318,7 +318,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
             check = check_accuracy(scene, result)
             result.annotate("accuracy_check", check)
-        result.describe_into(folder)
+        # scene.toml is in the folder already (written above, or by the run resumed)
+        result.describe_into(folder, scene_toml=False)
         figures = [] if args.no_plots else write_figures(result, folder.work)
         written = [f"{name}.parquet" for name in result.tables] + ["scene.toml", "summary.json"]
         written += [p.name for p in figures]

@@ -4,7 +4,6 @@ written to and read back from a result folder."""
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -13,13 +12,15 @@ from typing import TYPE_CHECKING, Any
 import polars as pl
 import pyarrow.parquet as pq
 
+from .folder import ResultFolder
+from .folder.files import json_safe, write_json
 from .metrics import summarize
+from .scene import Scene, SceneError
 
 if TYPE_CHECKING:
-    from .folder import ResultFolder
-    from .scene import Scene
+    from collections.abc import Sequence
 
-__all__ = ["Result", "TABLE_NAMES", "to_polars", "json_safe", "write_json", "granrs_version", "load", "streamed_result"]
+__all__ = ["Result", "TABLE_NAMES", "to_polars", "json_safe", "write_json", "granrs_version", "streamed_result"]
 
 #: Tables the core can record, in the order they are written.
 TABLE_NAMES: tuple[str, ...] = ("energy", "interface", "granules", "field")
@@ -60,31 +61,6 @@ def to_polars(table: object) -> pl.DataFrame:
         frame = pl.from_arrow(pa.table(table))
         assert isinstance(frame, pl.DataFrame)
         return frame
-
-
-def json_safe(value: Any) -> Any:
-    """``value`` with non-finite floats replaced by None (JSON has no NaN)
-    and numpy scalars/arrays turned into Python values."""
-    if isinstance(value, bool) or value is None or isinstance(value, (str, int)):
-        return value
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    tolist = getattr(value, "tolist", None)
-    if callable(tolist):
-        return json_safe(tolist())
-    return str(value)
-
-
-def write_json(path: Path, value: Any) -> None:
-    """Write JSON atomically: readers never see a half-written file (a sweep
-    takes an existing summary.json as "this point is done")."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(json_safe(value), indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
 
 
 class Result:
@@ -219,8 +195,6 @@ class Result:
         (NaN-free) as the folder ``directory``, atomically: it appears
         complete or not at all (see :mod:`granrs.folder`). A non-empty
         ``directory`` is refused (FileExistsError) unless ``overwrite``."""
-        from .folder import ResultFolder
-
         with ResultFolder(directory, overwrite=overwrite, metadata=self.provenance()) as folder:
             self.write_into(folder, tables)
         return folder.target
@@ -234,13 +208,14 @@ class Result:
             if wanted is None or name in wanted:
                 folder.write_table(name, frame)
 
-    def describe_into(self, folder: ResultFolder) -> None:
+    def describe_into(self, folder: ResultFolder, *, scene_toml: bool = True) -> None:
         """Everything of this result an open folder needs besides its
         tables: the provenance metadata, the summary (written at commit)
-        and scene.toml."""
+        and scene.toml (``scene_toml=False``: the caller has written it
+        already)."""
         folder.metadata.update(self.provenance())
         folder.summary = {**self.summary, "granrs_version": granrs_version()}
-        if self._scene is not None:
+        if self._scene is not None and scene_toml:
             folder.write_text("scene.toml", self._scene.to_toml())
 
     @classmethod
@@ -250,8 +225,6 @@ class Result:
         its Parquet file when first asked for (:meth:`scan` for a lazy
         query). A sweep folder is refused here; :func:`granrs.load` reads
         both."""
-        from .scene import Scene, SceneError
-
         root = Path(directory)
         if (root / "sweep.json").is_file():
             raise ValueError(f"{root} is a sweep folder; read it with granrs.load")
@@ -269,13 +242,26 @@ class Result:
                 # Written by a granrs that took keys this one refuses; the
                 # tables and summary still read.
                 scene = None
-        names = [n for n in TABLE_NAMES if (root / f"{n}.parquet").is_file()]
-        names += sorted(
-            p.stem
-            for p in root.glob("*.parquet")
-            if p.stem not in names and not p.name.startswith(".") and ".part-" not in p.name
-        )
-        result = cls({n: _ParquetSource(root / f"{n}.parquet") for n in names}, summary, scene)
+        names = [p.stem for p in root.glob("*.parquet") if not p.name.startswith(".") and ".part-" not in p.name]
+        return cls._on_disk(root, names, summary, scene)
+
+    @classmethod
+    def committed(cls, folder: ResultFolder, scene: Scene | None) -> Result:
+        """The Result of ``folder`` just committed with the tables, summary
+        and ``scene`` written into it - what :meth:`read` of its target
+        gives, built from what the writer knows instead of read back."""
+        summary = folder.committed_summary
+        if summary is None:
+            raise ValueError(f"{folder.target}: committed without a summary, so not a complete granrs result")
+        return cls._on_disk(folder.target, folder.tables, summary, scene)
+
+    @classmethod
+    def _on_disk(cls, root: Path, names: Sequence[str], summary: dict[str, Any], scene: Scene | None) -> Result:
+        """A result whose tables ``names`` are ``root/<name>.parquet``, read
+        when first asked for; its stats are its summary."""
+        ordered = [n for n in TABLE_NAMES if n in names]
+        ordered += sorted(n for n in set(names) if n not in TABLE_NAMES)
+        result = cls({n: _ParquetSource(root / f"{n}.parquet") for n in ordered}, summary, scene)
         result._summary = dict(summary)
         result._path = root
         return result
@@ -328,15 +314,3 @@ def streamed_result(folder: ResultFolder, stats: Mapping[str, Any], scene: Scene
     if stride > 1:
         stats = {**stats, "summary_stride": stride}
     return Result(tables, stats, scene)
-
-
-def load(directory: str | os.PathLike[str]) -> Any:
-    """Read a result folder back: a :class:`Result` for a run (``granrs
-    run``, :meth:`Result.write`, a sweep point), a
-    :class:`granrs.sweep.SweepResult` for a sweep folder."""
-    root = Path(directory)
-    if (root / "sweep.json").is_file():
-        from .sweep import SweepResult
-
-        return SweepResult.read(root)
-    return Result.read(root)

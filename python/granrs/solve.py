@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import os
-import sys
-
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 from . import _core
-from .result import Result
+from .folder import ResultFolder
+from .progress import RunProgress, default_progress
+from .result import Result, streamed_result
 from .scene import Scene, SceneLike, _refuse, as_scene
-
-if TYPE_CHECKING:
-    from .folder import ResultFolder
 
 
 class Sink(Protocol):
@@ -24,15 +21,6 @@ class Sink(Protocol):
 
 
 __all__ = ["simulate", "simulate_stream", "stream_into", "default_progress"]
-
-
-def default_progress() -> bool:
-    """Show a progress bar only when someone is watching stderr."""
-    stream = sys.stderr
-    try:
-        return stream is not None and stream.isatty()
-    except (AttributeError, ValueError):
-        return False
 
 
 def simulate(
@@ -53,7 +41,8 @@ def simulate(
     not fit in ``output.max_memory`` is refused). With ``out`` they are
     streamed into that result folder as the run goes (bounded memory, with
     checkpoints every ``output.checkpoint_every`` steps), the folder appears
-    complete or not at all, and the Result reads its tables from it.
+    complete or not at all, and the Result reads its tables from it: it is
+    the Result :func:`granrs.load` gives for ``out``.
     """
     scene = as_scene(scene)
     if progress is None:
@@ -66,12 +55,11 @@ def simulate(
             )
         tables, stats = _core.simulate(scene.to_json(), bool(progress))
         return Result(tables, stats, scene)
-    from .folder import ResultFolder
-
     with ResultFolder(out, overwrite=overwrite) as folder:
+        # First, as granrs run does: a killed run's partial folder holds it.
         folder.write_text("scene.toml", scene.to_toml())
-        stream_into(folder, scene, progress=progress).describe_into(folder)
-    return Result.read(folder.target)
+        stream_into(folder, scene, progress=progress).describe_into(folder, scene_toml=False)
+    return Result.committed(folder, scene)
 
 
 def stream_into(
@@ -80,23 +68,12 @@ def stream_into(
     """Stream a run into an open result folder (:func:`simulate_stream`) and
     return its Result, summarised from the rows written (see
     :func:`granrs.result.streamed_result`)."""
-    from .result import streamed_result
-
     stats = simulate_stream(scene, folder.sink(), checkpoint=checkpoint, progress=progress)
     return streamed_result(folder, stats, scene)
 
 
 #: Rows per table the core holds before it hands them to the sink.
 STREAM_ROWS = 65536
-
-
-def _bar(fraction: float, elapsed: float) -> None:
-    eta = elapsed * (1 - fraction) / fraction if fraction > 0 else float("nan")
-    filled = int(30 * fraction)
-    sys.stderr.write(
-        f"\r[{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f}%  {elapsed:6.1f}s elapsed, ETA {eta:6.1f}s "
-    )
-    sys.stderr.flush()
 
 
 def simulate_stream(
@@ -116,16 +93,13 @@ def simulate_stream(
     statistics; raises SceneError, RunError or KeyboardInterrupt (Ctrl-C),
     after which the rows handed over stay with the sink.
     """
-    import time
-
     scene = as_scene(scene)
     if checkpoint_every is None:
         checkpoint_every = scene.get("output.checkpoint_every", None)
     if progress is None:
         progress = default_progress()
     run = _core.start_run(scene.to_json(), STREAM_ROWS, checkpoint_every, checkpoint)
-    started = time.perf_counter()
-    drawn = False
+    bar = RunProgress(bool(progress))
     try:
         while True:
             try:
@@ -134,10 +108,8 @@ def simulate_stream(
                 run.cancel()
                 raise
             if event is None:
-                elapsed = time.perf_counter() - started
-                if progress and elapsed > 2.0:
-                    _bar(run.progress(), elapsed)
-                    drawn = True
+                if bar.due():
+                    bar.update(run.progress())
                 continue
             if event[0] == "rows":
                 for name, table in event[1].items():
@@ -147,5 +119,4 @@ def simulate_stream(
             else:
                 return dict(event[1])
     finally:
-        if drawn:
-            sys.stderr.write("\n")
+        bar.close()
