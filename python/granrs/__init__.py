@@ -34,7 +34,6 @@ def load(directory: str | os.PathLike[str]) -> Any:
     return Result.read(root)
 
 
-
 __version__: str = granrs_version()
 
 __all__ = [

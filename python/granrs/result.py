@@ -38,6 +38,18 @@ def granrs_version() -> str:
         return str(getattr(_core, "__version__", "0+unknown"))
 
 
+def folder_scene(root: Path) -> Scene | None:
+    """The scene.toml of a result or sweep folder, or None: absent, or
+    written by a granrs that took keys this one refuses (the tables and
+    summary still read)."""
+    if not (root / "scene.toml").is_file():
+        return None
+    try:
+        return Scene.from_toml(root / "scene.toml")
+    except SceneError:
+        return None
+
+
 class _ParquetSource:
     """A table on disk, read when first asked for."""
 
@@ -234,14 +246,7 @@ class Result:
         summary = json.loads(summary_path.read_text(encoding="utf-8"))
         if not isinstance(summary, dict):
             raise ValueError(f"{summary_path}: not a summary")
-        scene = None
-        if (root / "scene.toml").is_file():
-            try:
-                scene = Scene.from_toml(root / "scene.toml")
-            except SceneError:
-                # Written by a granrs that took keys this one refuses; the
-                # tables and summary still read.
-                scene = None
+        scene = folder_scene(root)
         names = [p.stem for p in root.glob("*.parquet") if not p.name.startswith(".") and ".part-" not in p.name]
         return cls._on_disk(root, names, summary, scene)
 

@@ -10,8 +10,8 @@ from typing import Any
 
 import polars as pl
 
-from ..result import Result
-from ..scene import Scene, SceneError
+from ..result import Result, folder_scene
+from ..scene import Scene
 from .layout import POINTS_DIR, SWEEP_FILE, point_folder, swept_keys
 from .table import ERROR_COLUMN, POINT_COLUMN, rows_to_frame, summary_row
 
@@ -76,13 +76,7 @@ class SweepResult:
         except (OSError, ValueError) as err:
             raise FileNotFoundError(f"{root}: no readable {SWEEP_FILE}, so not a sweep folder") from err
         keys = [k for k in info.get("keys", []) if isinstance(k, str)]
-        scene = None
-        if (root / "scene.toml").is_file():
-            try:
-                scene = Scene.from_toml(root / "scene.toml")
-            except SceneError:
-                scene = None
-        return cls(root, cls._table(root, keys), keys, scene, info)
+        return cls(root, cls._table(root, keys), keys, folder_scene(root), info)
 
     @staticmethod
     def _table(root: Path, keys: list[str]) -> pl.DataFrame:
