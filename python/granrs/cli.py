@@ -377,6 +377,7 @@ def _table_text(rows: list[list[str]], header: list[str]) -> str:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .progress import default_progress
     from .sweep import sweep
 
     scene = _load_scene(args.scene)
@@ -401,7 +402,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             scene,
             params,
             out=args.out,
-            progress=not args.quiet and sys.stderr.isatty(),
+            progress=not args.quiet and default_progress(),
             workers=args.workers,
             client=client,
             strict=True,
