@@ -333,7 +333,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
             check = check_accuracy(scene, result)
             result.annotate("accuracy_check", check)
-        result.describe_into(folder)
+        # scene.toml is in the folder already (written above, or by the run resumed)
+        result.describe_into(folder, scene_toml=False)
         figures = [] if args.no_plots else write_figures(result, folder.work)
         written = [f"{name}.parquet" for name in result.tables] + ["scene.toml", "summary.json"]
         written += [p.name for p in figures]
@@ -394,6 +395,7 @@ def _table_text(rows: list[list[str]], header: list[str]) -> str:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .progress import default_progress
     from .sweep import sweep
 
     scene = _load_scene(args.scene)
@@ -418,7 +420,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             scene,
             params,
             out=args.out,
-            progress=not args.quiet and sys.stderr.isatty(),
+            progress=not args.quiet and default_progress(),
             workers=args.workers,
             client=client,
             strict=True,
