@@ -3,7 +3,7 @@
 
 use std::f64::consts::PI;
 
-use crate::contact::hertz_constant;
+use crate::contact::{alpha_for_restitution, hertz_constant};
 use crate::error::SceneError;
 use crate::scene::{BoundaryKind, ChainSpec, First, Scene};
 
@@ -179,7 +179,7 @@ pub fn chain_params(
     }
     let alpha = match (common.damping, common.restitution, common.restitution_speed) {
         (Some(a), _, _) => a,
-        (None, Some(e), Some(v)) => crate::dissipation::alpha_for_restitution(e, v),
+        (None, Some(e), Some(v)) => alpha_for_restitution(e, v),
         _ => 0.0,
     };
     Ok(ChainParams {

@@ -1,5 +1,9 @@
-//! The Hertz law and the implicit boundary-contact solve of the `iterative`
-//! scheme.
+//! The contact laws (docs/model.md): Hertz, F = k max(d, 0)^(3/2), and
+//! Hunt-Crossley's dissipative form of it (Contact dissipation), F = k
+//! d^(3/2) (1 + (3/2) alpha d'), kept >= 0, with its coefficient of
+//! restitution; and the implicit boundary-contact solve of the `iterative`
+//! scheme. (The schemes apply Hunt-Crossley's viscous part at run time in
+//! `scheme::damping`.)
 
 /// F = k max(d, 0)^(3/2). `d * sqrt(d)` is several times cheaper than `powf`.
 #[inline(always)]
@@ -46,6 +50,105 @@ pub const HERTZ_DURATION: f64 = 2.943_275_184_324_705;
 pub fn contact_time(mu: f64, v: f64, k: f64) -> f64 {
     HERTZ_DURATION * peak_overlap(mu, v, k) / v
 }
+
+// ---------------------------------------------------------------- Hunt-Crossley
+
+/// Coefficient of restitution of a Hunt-Crossley impact with alpha times
+/// the impact speed = `x`. In d = D y, t = (D/v) s with D = (mu v^2/k)^(2/5)
+/// an impact of any mass and Hertz constant is y'' = -max(y^(3/2) (1 + (3/2)
+/// x y'), 0), y(0) = 0, y'(0) = 1: e depends on x = alpha v alone (Hunt and
+/// Crossley, J. Appl. Mech. 42 (1975) 440, who give e = 1 - alpha v to first
+/// order). Integrated here with RK4 to ~1e-10.
+pub fn hc_restitution(x: f64) -> f64 {
+    let rhs = |y: f64, p: f64| -> f64 {
+        if y <= 0.0 {
+            0.0
+        } else {
+            -(y * y.sqrt() * (1.0 + 1.5 * x * p)).max(0.0)
+        }
+    };
+    let h = 2e-4;
+    let (mut y, mut p) = (0.0f64, 1.0f64);
+    // the elastic impact lasts ~2.94 (HERTZ_DURATION); a damped one is
+    // shorter in compression and longer in restitution, bounded by the free
+    // flight at the exit speed once the force has vanished
+    for _ in 0..5_000_000 {
+        let k1 = (p, rhs(y, p));
+        let k2 = (
+            p + 0.5 * h * k1.1,
+            rhs(y + 0.5 * h * k1.0, p + 0.5 * h * k1.1),
+        );
+        let k3 = (
+            p + 0.5 * h * k2.1,
+            rhs(y + 0.5 * h * k2.0, p + 0.5 * h * k2.1),
+        );
+        let k4 = (p + h * k3.1, rhs(y + h * k3.0, p + h * k3.1));
+        let yn = y + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+        let pn = p + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+        if yn <= 0.0 && pn < 0.0 {
+            // near y = 0 the force ~ y^(3/2) is negligible: the speed at
+            // the crossing is pn to O(h y^(3/2))
+            return -pn;
+        }
+        (y, p) = (yn, pn);
+    }
+    -p
+}
+
+/// The Hunt-Crossley alpha that gives restitution `e` at impact speed `v`:
+/// the inverse of `hc_restitution` (decreasing in x), found by a secant
+/// search on log x started from Hunt and Crossley's first-order x = 1 - e.
+pub fn alpha_for_restitution(e: f64, v: f64) -> f64 {
+    if e >= 1.0 {
+        return 0.0;
+    }
+    // bracket in log x, then regula falsi (Illinois) on it
+    let g = |lx: f64| hc_restitution(lx.exp()) - e;
+    let mut a = (1.0 - e).max(1e-14).ln() - 1.0;
+    let mut b = a + 2.0;
+    let (mut ga, mut gb) = (g(a), g(b));
+    while ga < 0.0 {
+        a -= 2.0;
+        ga = g(a);
+    }
+    while gb > 0.0 {
+        b += 2.0;
+        gb = g(b);
+    }
+    let mut side = 0;
+    for _ in 0..100 {
+        let c = (a * gb - b * ga) / (gb - ga);
+        let gc = g(c);
+        if gc.abs() < 1e-12 || (b - a).abs() < 1e-13 {
+            return c.exp() / v;
+        }
+        if (gc > 0.0) == (ga > 0.0) {
+            a = c;
+            ga = gc;
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = c;
+            gb = gc;
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    (0.5 * (a + b)).exp() / v
+}
+
+/// Hunt-Crossley force of overlap `d`, elastic part `f_el` = k d^(3/2) and
+/// closing speed `rate`.
+#[inline(always)]
+pub fn hc_force(f_el: f64, alpha: f64, rate: f64) -> f64 {
+    (f_el * (1.0 + 1.5 * alpha * rate)).max(0.0)
+}
+
+// ---------------------------------------------------------------- implicit solve
 
 /// Outcome of one implicit contact solve.
 #[derive(Debug, Clone, Copy, Default)]
@@ -176,5 +279,27 @@ mod tests {
         // t_c v / d_max is the same constant whatever the scales.
         let t = contact_time(0.5, 2.0, 3.0);
         assert!((t * 2.0 / peak_overlap(0.5, 2.0, 3.0) - HERTZ_DURATION).abs() < 1e-12);
+    }
+
+    #[test]
+    fn restitution_is_one_without_damping_and_falls_with_speed() {
+        assert!((hc_restitution(0.0) - 1.0).abs() < 1e-9);
+        let mut last = 1.0;
+        for x in [1e-3, 1e-2, 0.1, 0.3, 1.0] {
+            let e = hc_restitution(x);
+            assert!(e < last, "x={x} e={e}");
+            last = e;
+        }
+        // Hunt and Crossley's first order: 1 - e = x + O(x^2)
+        let x = 1e-3;
+        assert!(((1.0 - hc_restitution(x)) / x - 1.0).abs() < 5e-3);
+    }
+
+    #[test]
+    fn alpha_inverts_restitution() {
+        for (e, v) in [(0.99, 1.0), (0.8, 2.0), (0.5, 0.1), (0.1, 3.0)] {
+            let a = alpha_for_restitution(e, v);
+            assert!((hc_restitution(a * v) - e).abs() < 1e-9, "e={e} v={v}");
+        }
     }
 }

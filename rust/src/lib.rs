@@ -10,10 +10,11 @@ pub mod boundary;
 pub mod builtin;
 pub mod chain;
 pub mod checkpoint;
+pub mod compile;
 pub mod contact;
-pub mod dissipation;
 pub mod error;
 pub mod excitation;
+pub mod medium;
 pub mod model;
 pub mod plan;
 pub mod precompression;
@@ -25,6 +26,7 @@ pub mod scheme;
 pub mod simd;
 pub mod solve;
 pub mod solver;
+pub mod special;
 pub mod state;
 pub mod units;
 
@@ -33,8 +35,9 @@ mod python;
 #[cfg(feature = "python")]
 mod python_stream;
 
+pub use compile::compile;
 pub use error::{Error, RunError, SceneError};
-pub use model::{compile, Model};
+pub use model::Model;
 pub use scene::Scene;
 pub use solve::{resume, run, Observer, Output, Silent};
 pub use solver::Solver;

@@ -10,8 +10,7 @@
 //! by the static deflection under it, so that its contacts carry F0 and
 //! nothing moves until the impulse.
 
-use crate::boundary::ModalSet;
-use crate::state::ModalState;
+use crate::boundary::{ModalSet, ModalState};
 
 /// d0 = (F0/k)^(2/3), the overlap at which a Hertz contact carries F0.
 pub fn static_overlap(f0: f64, k: f64) -> f64 {

@@ -1085,10 +1085,9 @@ fn validate_contact_point(
         _ => 0.0,
     };
     for (d, (&x, &l)) in at.iter().zip(size).enumerate() {
-        // A disk may touch an edge (its averaging stays exact); a point must
-        // lie strictly inside (every mode vanishes on the edge).
-        let inside = x.is_finite() && x > 0.0 && x < l && x - a >= 0.0 && x + a <= l;
-        if !inside {
+        // a disk may touch an edge, a point lies strictly inside: the rule
+        // the compiler and the kernels take too
+        if !crate::medium::inside(x, l, a) {
             let (what, allowed) = if a > 0.0 {
                 (
                     format!("the load patch (radius {a}) must lie inside the boundary: allowed [{a}, {}]", l - a),

@@ -1,15 +1,17 @@
-//! The SIMD layout of the modal passes, in one place: modes are processed
-//! LANES at a time (f64x4: AVX on x86-64, two SSE/NEON registers elsewhere),
-//! the per-mode arrays are padded to whole lanes, and sums over modes are
-//! kept as LANES partial sums - a fixed, documented order of summation.
+//! The SIMD layout of the passes, in one place: modes (and granules) are
+//! processed LANES at a time (f64x4: AVX on x86-64, two SSE/NEON registers
+//! elsewhere), the per-mode and per-granule arrays are padded to whole
+//! lanes, and sums over modes are kept as LANES partial sums - a fixed,
+//! documented order of summation.
 
 use wide::f64x4;
 
 pub const LANES: usize = 4;
 
-/// Modal arrays are padded to whole lanes with inert modes (cos = 1, every
-/// other coefficient 0: they stay at rest and add nothing), so the passes
-/// need no remainder loop.
+/// Arrays are padded to whole lanes so the passes need no remainder loop:
+/// modal arrays with inert modes (cos = 1, every other coefficient 0: they
+/// stay at rest and add nothing), the state's granule arrays with inert
+/// granules (no mass, no contact).
 pub fn padded(n: usize) -> usize {
     n.div_ceil(LANES) * LANES
 }

@@ -4,6 +4,10 @@
 //! scheme's, so any scheme can read, and be started from, any state.
 
 use crate::model::Model;
+use crate::simd::padded;
+
+/// Moved beside the modal set it indexes; kept here for the old path.
+pub use crate::boundary::ModalState;
 
 #[derive(Debug, Clone)]
 pub struct State {
@@ -46,7 +50,7 @@ impl State {
     /// precompressed boundary, at rest in its static configuration).
     pub fn new(model: &Model) -> State {
         // whole lanes for the granule passes; the padding stays at rest
-        let g = crate::scheme::granules::padded(model.granules());
+        let g = padded(model.granules());
         let c = model.chains.len();
         let mut v = vec![0.0; g];
         for ch in &model.chains {
@@ -119,22 +123,5 @@ impl State {
     /// Boundary force of chain `c`.
     pub fn boundary_force(&self, model: &Model, c: usize) -> f64 {
         self.f[model.chains[c].last()]
-    }
-}
-
-/// The physical modal state of a boundary: displacement and velocity of
-/// every kept mode (the order of `ModalSet`).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct ModalState {
-    pub q: Vec<f64>,
-    pub v: Vec<f64>,
-}
-
-impl ModalState {
-    pub fn zeros(n: usize) -> ModalState {
-        ModalState {
-            q: vec![0.0; n],
-            v: vec![0.0; n],
-        }
     }
 }

@@ -5,7 +5,7 @@
 
 mod common;
 use common::*;
-use granrs::dissipation::{alpha_for_restitution, hc_restitution};
+use granrs::contact::{alpha_for_restitution, hc_restitution};
 
 fn pair(v: f64, extra: &str, dt: f64, t_end: f64) -> String {
     format!(

@@ -193,7 +193,7 @@ fn response_boundary_refuses_the_graded_methods() {
         ],
     );
     let err = granrs::Scene::from_toml_str(&toml)
-        .and_then(|s| granrs::model::compile(&s).map(|_| ()))
+        .and_then(|s| granrs::compile(&s).map(|_| ()))
         .expect_err("refused");
     let text = err.to_string();
     eprintln!("{text}");

@@ -158,18 +158,14 @@ fn field_snapshots_from_the_force_history_repeat_the_modal_field() {
 fn the_memory_plan_counts_the_kernel_and_refuses_what_does_not_fit() {
     let scene = with_response(&reference_toml(), "exact");
     let model = granrs::Scene::from_toml_str(&scene).unwrap();
-    let info = granrs::model::compile(&model).unwrap();
+    let info = granrs::compile(&model).unwrap();
     let bytes = granrs::plan::modes_bytes(&info.0, &info.1);
     // H, G, Q of 15,001 coefficients each, and the history's blocks
     assert!(bytes >= 3.0 * 15_001.0 * 8.0, "{bytes}");
     let small = edit(&scene, &[("output", "max_memory", "2e5")]);
     let err = granrs::Scene::from_toml_str(&small)
         .map_err(|e| e.to_string())
-        .and_then(|s| {
-            granrs::model::compile(&s)
-                .map(|_| ())
-                .map_err(|e| e.to_string())
-        })
+        .and_then(|s| granrs::compile(&s).map(|_| ()).map_err(|e| e.to_string()))
         .unwrap_err();
     assert!(err.contains("response kernel"), "{err}");
 }

@@ -10,6 +10,7 @@ pub mod membrane;
 pub mod plate;
 pub mod string;
 
+use crate::medium::Medium;
 use crate::scene::Load;
 
 /// The modal description of a boundary with sine modes on a line or a
@@ -68,6 +69,56 @@ impl ModalSet {
     }
     pub fn is_empty(&self) -> bool {
         self.omega.is_empty()
+    }
+}
+
+/// The physical modal state of a boundary: displacement and velocity of
+/// every kept mode (the order of `ModalSet`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ModalState {
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+}
+
+impl ModalState {
+    pub fn zeros(n: usize) -> ModalState {
+        ModalState {
+            q: vec![0.0; n],
+            v: vec![0.0; n],
+        }
+    }
+}
+
+/// The modal boundary of a medium over `size` ([L] or [Lx, Ly], scaled).
+pub fn of_medium(medium: &Medium, size: &[f64]) -> Box<dyn Modal> {
+    match *medium {
+        Medium::Membrane {
+            tension,
+            density,
+            foundation,
+        } => Box::new(membrane::Membrane::new(
+            [size[0], size[1]],
+            density,
+            tension,
+            foundation,
+        )),
+        Medium::Plate {
+            bending,
+            density,
+            foundation,
+        } => Box::new(plate::Plate::new(
+            [size[0], size[1]],
+            density,
+            bending,
+            foundation,
+        )),
+        Medium::String {
+            tension,
+            density,
+            foundation,
+        } => Box::new(string::StringBoundary::new(
+            size[0], density, tension, foundation,
+        )),
     }
 }
 

@@ -7,7 +7,7 @@
 use std::f64::consts::PI;
 
 use super::quadrature::{Clustered, Ends, Gauss};
-use super::special::lens;
+use crate::special::lens;
 
 /// rho(r) on [lo, hi] with the points where it is not analytic.
 #[derive(Debug, Clone)]

@@ -4,8 +4,10 @@
 
 pub mod convolution;
 pub mod density;
+pub mod hold;
 pub mod kernel;
+pub mod modal;
 pub mod plate;
 pub mod quadrature;
 pub mod series;
-pub mod special;
+pub mod wave;

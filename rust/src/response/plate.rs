@@ -47,9 +47,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use rayon::prelude::*;
 
 use super::density::{disk_pair, Density};
-use super::kernel::{image_distances, FohKernel, Geometry, KernelError, Medium};
+use super::hold::{image_distances, FohKernel, KernelError};
 use super::quadrature::{assemble, Clustered, Ends, Gauss, Moments};
-use super::special::{poly_exp_moment, si_complement, sinc};
+use crate::medium::{Geometry, Medium};
+use crate::special::{poly_exp_moment, si_complement, sinc};
 
 /// At most this many sources per contact pair.
 const MAX_IMAGES: usize = 4000;

@@ -19,7 +19,7 @@
 
 use super::density::Density;
 use super::quadrature::Gauss;
-use super::special::KleinGordon;
+use crate::special::KleinGordon;
 
 /// The series is used only where max|delta|/u0 is at most this.
 const RATIO: f64 = 0.8;

@@ -12,11 +12,12 @@
 
 use super::graded::{self, Graded, Memo};
 use super::Scheme;
+use crate::boundary::ModalState;
 use crate::error::RunError;
 use crate::model::Model;
 use crate::scene::Method;
 use crate::solver::Solver;
-use crate::state::{ModalState, State};
+use crate::state::State;
 
 /// Deepest level of the ladder: h0 / 2^48.
 pub const MAX_LEVEL: usize = 48;

@@ -36,16 +36,10 @@ use wide::f64x4;
 
 use crate::contact::hertz_force;
 use crate::model::Model;
+// Granule arrays of the state are padded to whole lanes too, so the passes
+// need no remainder loop (the padding is inert: no mass, no contact).
+use crate::simd::{padded, LANES};
 use crate::state::State;
-
-/// Granules per vector.
-pub const LANES: usize = 4;
-
-/// Granule arrays of the state are this long: whole lanes, so the passes
-/// need no remainder loop (the padding is inert: no mass, no contact).
-pub fn padded(n: usize) -> usize {
-    n.div_ceil(LANES) * LANES
-}
 
 /// Lane masks: lane j all ones where bit j of the index is set.
 const MASKS: [f64x4; 16] = {

@@ -12,12 +12,13 @@ use wide::f64x4;
 
 use super::parallel::{parallel, Partials};
 use super::{solve_boundary, SolveStats};
-use crate::boundary::ModalSet;
+use crate::boundary::{ModalSet, ModalState};
 use crate::error::RunError;
 use crate::model::Model;
 use crate::simd::{lanes, modal_lanes, pad, padded, LANES};
 use crate::solver::Solver;
-use crate::state::{ModalState, State};
+use crate::special::{damped_step, one_minus_cos_over_x2, sinc};
+use crate::state::State;
 
 /// Per-mode coefficients, LANES modes at a time: one stream through memory
 /// instead of eight. (Separate arrays of a power-of-two length start at the
@@ -169,16 +170,6 @@ fn pass_chunk_damped(
     acc
 }
 
-/// (1 - cos x)/x^2, free of cancellation.
-fn g0(x: f64) -> f64 {
-    if x < 1e-8 {
-        0.5
-    } else {
-        let s = (0.5 * x).sin();
-        2.0 * s * s / (x * x)
-    }
-}
-
 /// (1 - sin x / x)/x^2; its direct form loses all digits as x -> 0.
 fn g1(x: f64) -> f64 {
     if x < 0.1 {
@@ -186,14 +177,6 @@ fn g1(x: f64) -> f64 {
         1.0 / 6.0 - x2 / 120.0 + x2 * x2 / 5040.0 - x2 * x2 * x2 / 362_880.0
     } else {
         (1.0 - x.sin() / x) / (x * x)
-    }
-}
-
-fn sinc(x: f64) -> f64 {
-    if x < 1e-8 {
-        1.0
-    } else {
-        x.sin() / x
     }
 }
 
@@ -263,7 +246,7 @@ impl Iterative {
             let (a1, b1) = if damped {
                 // the exact damped step (`damped`): q and v decay apart
                 let g = set.gamma[k];
-                let st = super::damped::damped_step(w, g, m, h);
+                let st = damped_step(w, g, m, h);
                 let f = st.free;
                 c.push(f.cq);
                 cv.push(f.cv);
@@ -279,7 +262,7 @@ impl Iterative {
                 let x = w * h;
                 let ck = x.cos();
                 let sc = sinc(x);
-                let (gg0, gg1) = (g0(x), g1(x));
+                let (gg0, gg1) = (one_minus_cos_over_x2(x), g1(x));
                 let a1 = h * h / m * gg1;
                 let a0 = h * h / m * (gg0 - gg1);
                 let b1 = h / m * gg0;

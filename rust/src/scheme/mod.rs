@@ -10,7 +10,7 @@
 //! controller, checkpoints).
 
 pub mod adaptive;
-pub mod damped;
+pub mod damping;
 pub mod graded;
 pub mod granules;
 pub mod iterative;
@@ -18,13 +18,14 @@ pub mod parallel;
 pub mod response;
 pub mod splitting;
 
+use crate::boundary::ModalState;
 use crate::contact::{hertz_force, hertz_potential};
 use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::precompression::StaticDeflection;
 use crate::scene::Method;
 use crate::solver::Solver;
-use crate::state::{ModalState, State};
+use crate::state::State;
 
 pub struct Scheme {
     kind: Kind,
@@ -39,7 +40,7 @@ pub struct Scheme {
     t0: f64,
     n: u64,
     /// Contact damping on top of the elastic passes, when the model has it.
-    damping: Option<crate::dissipation::Damping>,
+    damping: Option<damping::Damping>,
     /// Drive forces of the chains at the current stage boundary (scratch).
     ext: Vec<f64>,
 }
@@ -126,7 +127,7 @@ impl Scheme {
             h,
             t0: 0.0,
             n: 0,
-            damping: crate::dissipation::Damping::new(model),
+            damping: damping::Damping::new(model),
             ext: vec![0.0; model.chains.len()],
         })
     }

@@ -17,10 +17,11 @@ use wide::f64x4;
 
 use super::parallel::{parallel, Partials};
 use super::set_boundary_contact;
-use crate::boundary::ModalSet;
+use crate::boundary::{ModalSet, ModalState};
 use crate::model::Model;
 use crate::simd::{lanes, modal_lanes, pad, padded, LANES};
-use crate::state::{ModalState, State};
+use crate::special::free_flow;
+use crate::state::State;
 
 /// Stage fractions of one step: Strang, and Yoshida's triple jump.
 pub const STRANG: [f64; 1] = [1.0];
@@ -839,7 +840,7 @@ impl Splitting {
 }
 
 /// One stage of a damped boundary: the modes' exact damped free flow over
-/// tau (`damped::free_flow`; tau < 0 in Yoshida's middle stage, where the
+/// tau (`special::free_flow`; tau < 0 in Yoshida's middle stage, where the
 /// flow grows by e^(zeta w |tau|)).
 fn damped_stage(set: &ModalSet, tau: f64, prev: f64, gx: &[f64], gy: &[f64], nc: usize) -> Stage {
     let n = set.len();
@@ -850,7 +851,7 @@ fn damped_stage(set: &ModalSet, tau: f64, prev: f64, gx: &[f64], gy: &[f64], nc:
     );
     for k in 0..n {
         let w = set.omega[k];
-        let f = super::damped::free_flow(w, set.gamma[k], tau);
+        let f = free_flow(w, set.gamma[k], tau);
         c.push(f.cq);
         cv.push(f.cv);
         // w s = ws / w (both w e^(-sigma tau) S)
