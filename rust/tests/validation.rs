@@ -268,6 +268,52 @@ fn contact_points_outside_the_boundary() {
     expect(&[("chains", "at", "[100.0]")], "chains.0.at", "coordinates");
 }
 
+/// The reference scene on the response boundary (exact kernel), `t_end`
+/// long: the modes' keys go, the rest stays.
+fn on_response(toml: &str) -> String {
+    edit(toml, &[("boundary", "representation", "\"response\"")])
+        .replace("modes = [128, 128]\n", "")
+}
+
+/// A disk load exactly touching the boundary's edge is one rule on both
+/// representations: it runs on modes and on the response boundary (the
+/// kernel's image of it touches it), and a disk past the edge is refused
+/// on both under the contact point's key.
+#[test]
+fn a_disk_touching_the_edge_is_one_rule_on_both_representations() {
+    let modes = edit(
+        &reference_toml(),
+        &[("", "t_end", "5.0"), ("chains", "at", "[2.0, 100.0]")],
+    );
+    for toml in [modes.clone(), on_response(&modes)] {
+        let out = granrs::simulate(&scene(&toml)).unwrap_or_else(|e| panic!("{e}\n{toml}"));
+        assert!(out.stat("energy_error") < 1e-4, "{:?}", out.stats);
+        let past = edit(&toml, &[("chains", "at", "[1.5, 100.0]")]);
+        let e = refused(&past);
+        assert_eq!(e.key, "chains.0.at.0", "{e}");
+        assert!(e.to_string().contains("inside the boundary"), "{e}");
+    }
+}
+
+/// Two chains whose disks overlap: a mode sum takes them, the exact response
+/// kernel does not - refused under the later chain's contact point.
+#[test]
+fn overlapping_patches_on_a_response_boundary_name_the_later_chain() {
+    let second = "[[chains]]\nkind = \"homogeneous\"\ngranules = 3\nheavy_mass = 1.0\nstiffness = 1.0\nboundary_stiffness = 1.0\nat = AT\nvelocity = 0.5\n\n[solver]";
+    let two = |at: &str| {
+        edit(&reference_toml(), &[("", "t_end", "5.0")])
+            .replace("[solver]", &second.replace("AT", at))
+    };
+    let same = two("[100.0, 100.0]");
+    granrs::compile(&scene(&same)).unwrap_or_else(|e| panic!("modes refused: {e}"));
+    let e = refused(&on_response(&same));
+    assert_eq!(e.key, "chains.1.at", "{e}");
+    assert!(e.to_string().contains("overlaps that of chains.0"), "{e}");
+    // disks that touch are apart
+    granrs::compile(&scene(&on_response(&two("[104.0, 100.0]"))))
+        .unwrap_or_else(|e| panic!("touching disks refused: {e}"));
+}
+
 #[test]
 fn a_step_the_scheme_cannot_take() {
     let e = refused(&edit(&reference_toml(), &[("solver", "dt", "0.5")]));
