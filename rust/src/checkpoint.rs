@@ -1,18 +1,18 @@
 //! Checkpoints: everything a run needs to continue exactly where it was -
-//! the physical state, the scheme's own stored pair (so the continued run is
-//! bitwise the uninterrupted one), the run's energy and flux bookkeeping and
-//! the rows recorded so far. Encoded as a small JSON header followed by the
-//! raw little-endian f64 arrays; a fingerprint of the model and solver
-//! refuses a resume against a different scene.
+//! the physical state, the stepper's own part (its scheme's stored pair, so
+//! the continued run is bitwise the uninterrupted one: `Stepper::save` and
+//! `Stepper::restore`), the run's energy and flux bookkeeping and the rows
+//! recorded so far. This module only encodes them: a small JSON header
+//! followed by the raw little-endian f64 arrays; a fingerprint of the model
+//! and solver refuses a resume against a different scene.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::RunError;
 use crate::model::Model;
-use crate::scheme::SolveStats;
-use crate::solve::Stepper;
 use crate::solver::Solver;
 use crate::state::State;
+use crate::stepper::{Stepper, StepperHeader};
 
 const MAGIC: &[u8; 8] = b"GRANRSCK";
 // 2: the modal schemes store their pair energy-normalised (sqrt(M) w q,
@@ -42,39 +42,6 @@ pub struct Bookkeeping {
     /// The damped boundary's dissipated power at the last step.
     #[serde(default)]
     pub p_boundary: f64,
-}
-
-/// The stepper's part: a fixed-step scheme's stored pair and time count, or
-/// the adaptive controller's physical pair and ladder position.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum StepperHeader {
-    Fixed {
-        t0: f64,
-        n: u64,
-        stats: (u64, u32, f64),
-    },
-    Adaptive {
-        level: usize,
-        accepted: u64,
-        rejected: u64,
-        h_min: f64,
-        h_max: f64,
-    },
-    /// The graded event mesh: the last step's length and the counts; its
-    /// per-contact state (closed, onset, relative acceleration) follows the
-    /// stored pair among the arrays.
-    Graded {
-        prev: f64,
-        counts: (u64, u64, u64, u64),
-    },
-    /// `adaptive` on the graded mesh: the mesh's part as `Graded`, and the
-    /// controller's position (level, accepted, rejected, halves, h_min,
-    /// h_max).
-    AdaptiveGraded {
-        prev: f64,
-        counts: (u64, u64, u64, u64),
-        position: (usize, u64, u64, u64, f64, f64),
-    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -179,58 +146,11 @@ impl Checkpoint {
     ) -> Checkpoint {
         let mut names: Vec<String> = STATE_ARRAYS.iter().map(|n| n.to_string()).collect();
         let mut arrays: Vec<Vec<f64>> = state_arrays(s).iter().map(|a| a.to_vec()).collect();
-        let stepper_header = match stepper {
-            Stepper::Fixed(sc) => {
-                let (q, v) = sc.stored();
-                names.extend(["scheme_q".to_string(), "scheme_v".to_string()]);
-                arrays.push(q);
-                arrays.push(v);
-                let (t0, n) = sc.clock();
-                let st = sc.stats();
-                StepperHeader::Fixed {
-                    t0,
-                    n,
-                    stats: (st.iterations, st.iterations_max, st.residual_max),
-                }
-            }
-            Stepper::AdaptiveGraded(a) => {
-                let g = a.graded();
-                let (q, v) = g.scheme().stored();
-                let (closed, onset, arel) = g.contact_arrays();
-                names.extend(["scheme_q", "scheme_v", "closed", "onset", "arel"].map(String::from));
-                arrays.extend([q, v, closed, onset, arel]);
-                let st = g.stats;
-                StepperHeader::AdaptiveGraded {
-                    prev: g.prev(),
-                    counts: (st.steps, st.events, st.landings, st.discarded),
-                    position: a.position(),
-                }
-            }
-            Stepper::Graded(g) => {
-                let (q, v) = g.scheme().stored();
-                let (closed, onset, arel) = g.contact_arrays();
-                names.extend(["scheme_q", "scheme_v", "closed", "onset", "arel"].map(String::from));
-                arrays.extend([q, v, closed, onset, arel]);
-                let st = g.stats;
-                StepperHeader::Graded {
-                    prev: g.prev(),
-                    counts: (st.steps, st.events, st.landings, st.discarded),
-                }
-            }
-            Stepper::Adaptive(a) => {
-                names.extend(["modes_q".to_string(), "modes_v".to_string()]);
-                arrays.push(a.modes().q.clone());
-                arrays.push(a.modes().v.clone());
-                let (level, accepted, rejected, h_min, h_max) = a.position();
-                StepperHeader::Adaptive {
-                    level,
-                    accepted,
-                    rejected,
-                    h_min,
-                    h_max,
-                }
-            }
-        };
+        let (stepper_header, stepper_arrays) = stepper.save();
+        for (name, a) in stepper_arrays {
+            names.push(name.to_string());
+            arrays.push(a);
+        }
         let rows: Vec<(String, u64)> = rows.into_iter().map(|(n, c)| (n.to_string(), c)).collect();
         let header = Header {
             version: VERSION,
@@ -336,55 +256,9 @@ impl Checkpoint {
         s.e_boundary = self.header.e_boundary;
         [s.dissipated, s.work, s.work_dynamic, s.p_diss] = self.header.balance;
         [s.dissipated_boundary, s.p_diss_boundary] = self.header.boundary_balance;
-        let (q, v) = (&self.arrays[10], &self.arrays[11]);
-        match (stepper, &self.header.stepper) {
-            (Stepper::Fixed(sc), StepperHeader::Fixed { t0, n, stats }) => {
-                let stats = SolveStats {
-                    iterations: stats.0,
-                    iterations_max: stats.1,
-                    residual_max: stats.2,
-                };
-                sc.restore(model, s, q, v, (*t0, *n), stats)
-                    .map_err(corrupt)
-            }
-            (
-                Stepper::Adaptive(a),
-                StepperHeader::Adaptive {
-                    level,
-                    accepted,
-                    rejected,
-                    h_min,
-                    h_max,
-                },
-            ) => a
-                .restore(q, v, (*level, *accepted, *rejected, *h_min, *h_max))
-                .map_err(corrupt),
-            (Stepper::Graded(g), StepperHeader::Graded { prev, counts }) => {
-                let extra = self
-                    .arrays
-                    .get(12..15)
-                    .ok_or_else(|| corrupt("truncated data"))?;
-                g.restore(q, v, (&extra[0], &extra[1], &extra[2]), *prev, *counts)
-                    .map_err(corrupt)
-            }
-            (
-                Stepper::AdaptiveGraded(a),
-                StepperHeader::AdaptiveGraded {
-                    prev,
-                    counts,
-                    position,
-                },
-            ) => {
-                let extra = self
-                    .arrays
-                    .get(12..15)
-                    .ok_or_else(|| corrupt("truncated data"))?;
-                a.graded_mut()
-                    .restore(q, v, (&extra[0], &extra[1], &extra[2]), *prev, *counts)
-                    .map_err(corrupt)?;
-                a.restore_position(*position).map_err(corrupt)
-            }
-            _ => Err(corrupt("written by another method")),
-        }
+        let saved = self.arrays.get(STATE_ARRAYS.len()..).unwrap_or_default();
+        stepper
+            .restore(model, s, &self.header.stepper, saved)
+            .map_err(corrupt)
     }
 }

@@ -28,6 +28,7 @@ pub mod solve;
 pub mod solver;
 pub mod special;
 pub mod state;
+pub mod stepper;
 pub mod units;
 
 #[cfg(feature = "python")]

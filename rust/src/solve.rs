@@ -13,11 +13,9 @@ use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::record::{Recorder, Table};
 use crate::scene::Method;
-use crate::scheme::adaptive::{Adaptive, GradedAdaptive};
-use crate::scheme::graded::Graded;
-use crate::scheme::Scheme;
 use crate::solver::Solver;
 use crate::state::State;
+use crate::stepper::Stepper;
 
 /// Told how far the run is now and then; returning false stops it
 /// (Ctrl-C). Called every few hundred steps, so it must be cheap. A
@@ -89,64 +87,6 @@ fn non_finite(model: &Model, s: &State, stepper: &Stepper) -> String {
         return format!("mode {k} of the boundary");
     }
     "boundary energy".to_string()
-}
-
-/// Fixed steps of one scheme, or the adaptive controller.
-#[allow(clippy::large_enum_variant)] // one per run, never moved while stepping
-pub(crate) enum Stepper {
-    Fixed(Scheme),
-    /// `adaptive` on scenes the graded event mesh does not take (contact
-    /// damping, drives): step doubling on `splitting4`.
-    Adaptive(Box<Adaptive>),
-    /// `adaptive` on the graded event mesh.
-    AdaptiveGraded(Box<GradedAdaptive>),
-    /// The graded event mesh (`graded4`, `graded6`).
-    Graded(Box<Graded>),
-}
-
-impl Stepper {
-    fn new(model: &Model, solver: &Solver, s: &mut State) -> Result<Stepper, RunError> {
-        Ok(
-            if solver.method == Method::Adaptive && GradedAdaptive::takes(model) {
-                let mut a = GradedAdaptive::new(model, solver, s)?;
-                a.init(model, s);
-                Stepper::AdaptiveGraded(Box::new(a))
-            } else if solver.method == Method::Adaptive {
-                let mut a = Adaptive::new(model, solver, s);
-                a.init(model, s)?;
-                Stepper::Adaptive(Box::new(a))
-            } else if solver.method.is_graded() {
-                let mut g = Graded::new(model, solver, s)?;
-                g.init(model, s);
-                Stepper::Graded(Box::new(g))
-            } else {
-                let mut sc = Scheme::new(model, solver, solver.method, solver.dt)?;
-                sc.init(model, s);
-                Stepper::Fixed(sc)
-            },
-        )
-    }
-    fn modal_displacement(&mut self, s: &State, q: &mut [f64]) {
-        match self {
-            Stepper::Fixed(sc) => sc.modal_displacement(s, q),
-            Stepper::Adaptive(a) => a.modal_displacement(s, q),
-            Stepper::AdaptiveGraded(a) => a.graded_mut().scheme_mut().modal_displacement(s, q),
-            Stepper::Graded(g) => g.scheme_mut().modal_displacement(s, q),
-        }
-    }
-    fn non_finite_mode(&self) -> Option<usize> {
-        match self {
-            Stepper::Fixed(sc) => sc.non_finite_mode(),
-            Stepper::Adaptive(a) => a
-                .modes()
-                .q
-                .iter()
-                .zip(&a.modes().v)
-                .position(|(x, y)| !(x.is_finite() && y.is_finite())),
-            Stepper::Graded(g) => g.scheme().non_finite_mode(),
-            Stepper::AdaptiveGraded(a) => a.graded().scheme().non_finite_mode(),
-        }
-    }
 }
 
 /// Run a compiled scene from t = 0.
@@ -288,12 +228,7 @@ fn advance(
     let mut last = done(n, &s);
     while !last {
         let t_prev = s.t;
-        match &mut stepper {
-            Stepper::Fixed(sc) => sc.step(model, &mut s)?,
-            Stepper::Adaptive(a) => a.step(model, &mut s, t_end)?,
-            Stepper::AdaptiveGraded(a) => a.step(model, &mut s, t_end)?,
-            Stepper::Graded(g) => g.step(model, &mut s, t_end)?,
-        }
+        stepper.step(model, &mut s, t_end)?;
         n += 1;
         let h = s.t - t_prev;
         last = done(n, &s);
@@ -374,63 +309,7 @@ fn advance(
     book.steps = n;
     let wall = wall0 + clock.elapsed().as_secs_f64();
     let mut stats = summarize(model, solver, &s, &book, wall);
-    // the keys of either adaptive controller: (rejected, h_min, h_max, base)
-    let mut adaptive = |rejected: u64, h_min: f64, h_max: f64, base: &str| {
-        let tu = model.scale.time;
-        stats.insert("rejected_steps".into(), json!(rejected));
-        stats.insert("dt_min".into(), json!(h_min * tu));
-        stats.insert("dt_max".into(), json!(h_max * tu));
-        stats.insert("dt".into(), json!(s.t / n.max(1) as f64 * tu));
-        stats.insert("tolerance".into(), json!(solver.tolerance));
-        stats.insert("adaptive_base".into(), json!(base));
-    };
-    match &stepper {
-        Stepper::Adaptive(a) => adaptive(a.rejected, a.h_min, a.h_max, "splitting4"),
-        Stepper::AdaptiveGraded(a) => {
-            adaptive(a.rejected, a.h_min, a.h_max, "graded6");
-            let st = a.graded().stats;
-            stats.insert("events".into(), json!(st.events));
-            stats.insert("landings".into(), json!(st.landings));
-            stats.insert("discarded_steps".into(), json!(st.discarded));
-        }
-        Stepper::Graded(g) => {
-            let st = g.stats;
-            // the steps a uniform run at the nominal step would take
-            let nominal = (s.t / solver.dt - 1e-9).ceil().max(1.0) as u64;
-            stats.insert("events".into(), json!(st.events));
-            stats.insert("landings".into(), json!(st.landings));
-            stats.insert(
-                "extra_steps".into(),
-                json!(st.steps.saturating_sub(nominal)),
-            );
-            stats.insert("discarded_steps".into(), json!(st.discarded));
-        }
-        Stepper::Fixed(sc) => {
-            let st = sc.stats();
-            let solves = if solver.method == Method::Iterative
-                && matches!(model.boundary, BoundaryModel::Modal(_))
-            {
-                n as f64
-            } else {
-                0.0
-            };
-            stats.insert(
-                "iterations_mean".into(),
-                json!(if solves > 0.0 {
-                    st.iterations as f64 / solves
-                } else {
-                    0.0
-                }),
-            );
-            stats.insert("iterations_max".into(), json!(st.iterations_max));
-            stats.insert("residual_max".into(), json!(st.residual_max));
-            if let Some((err, images, seconds)) = sc.kernel_info() {
-                stats.insert("kernel_error".into(), json!(err));
-                stats.insert("kernel_images".into(), json!(images));
-                stats.insert("kernel_seconds".into(), json!(seconds));
-            }
-        }
-    }
+    stepper.report(model, solver, &s, n, &mut stats);
     Ok(Output {
         tables: rec.finish(),
         stats,
