@@ -33,8 +33,6 @@ pub mod units;
 
 #[cfg(feature = "python")]
 mod python;
-#[cfg(feature = "python")]
-mod python_stream;
 
 pub use compile::compile;
 pub use error::{Error, RunError, SceneError};
@@ -46,7 +44,14 @@ pub use state::State;
 
 /// Compile and run a scene in memory with no observer.
 pub fn simulate(scene: &Scene) -> Result<Output, Error> {
+    simulate_with(scene, &mut Silent)
+}
+
+/// Compile a scene, check that its tables fit in memory
+/// (`output.max_memory`) and run it, told how far it is by `observer`: the
+/// one in-memory run of the library and the Python bindings.
+pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Output, Error> {
     let (model, solver) = compile(scene)?;
     plan::check_in_memory(&model, &solver)?;
-    Ok(run(&model, &solver, &mut Silent)?)
+    Ok(run(&model, &solver, observer)?)
 }

@@ -4,7 +4,7 @@
 //! of any length holds at most a few chunks in memory) and seeing Ctrl-C
 //! between polls.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -12,12 +12,13 @@ use std::time::Duration;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
+use super::convert::{guard, json_to_py, parse, tables_to_py, to_py_err};
+use super::watch::Watch;
 use crate::checkpoint::Checkpoint;
+use crate::compile::compile;
 use crate::error::{Error, RunError};
-use crate::python::{guard, json_to_py, table_to_arrow, to_py_err};
 use crate::record::Table;
-use crate::solve::Observer;
-use crate::{compile, resume, run, Scene};
+use crate::solve::{resume, run, Observer};
 
 enum Event {
     Rows(Vec<Table>),
@@ -26,15 +27,9 @@ enum Event {
     Failed(Error),
 }
 
-struct Shared {
-    cancel: AtomicBool,
-    /// progress in parts per million
-    done: AtomicU64,
-}
-
 struct StreamObserver {
     tx: SyncSender<Event>,
-    shared: Arc<Shared>,
+    watch: Arc<Watch>,
     rows: usize,
     checkpoint_every: Option<u64>,
     time_unit: f64,
@@ -43,16 +38,13 @@ struct StreamObserver {
 impl StreamObserver {
     fn send(&self, e: Event) -> bool {
         // a dropped receiver (the Python side gave up) stops the run
-        self.tx.send(e).is_ok() && !self.shared.cancel.load(Ordering::Relaxed)
+        self.tx.send(e).is_ok() && !self.watch.cancelled()
     }
 }
 
 impl Observer for StreamObserver {
     fn tick(&mut self, t: f64, t_end: f64) -> bool {
-        self.shared
-            .done
-            .store((1e6 * t / t_end) as u64, Ordering::Relaxed);
-        !self.shared.cancel.load(Ordering::Relaxed)
+        self.watch.tick(t, t_end, true)
     }
     fn stream_rows(&self) -> Option<usize> {
         Some(self.rows)
@@ -76,21 +68,21 @@ impl Observer for StreamObserver {
 #[pyclass(module = "granrs._core")]
 pub struct Run {
     rx: Mutex<Receiver<Event>>,
-    shared: Arc<Shared>,
+    watch: Arc<Watch>,
     finished: AtomicBool,
 }
 
 /// Start a streamed run of a scene; `checkpoint` (bytes) resumes one.
 #[pyfunction]
 #[pyo3(signature = (scene_json, stream_rows = 65536, checkpoint_every = None, checkpoint = None))]
-pub fn start_run(
+pub(super) fn start_run(
     py: Python<'_>,
     scene_json: &str,
     stream_rows: usize,
     checkpoint_every: Option<u64>,
     checkpoint: Option<Vec<u8>>,
 ) -> PyResult<Run> {
-    let scene = guard(|| Ok(Scene::from_json_str(scene_json)?)).map_err(|e| to_py_err(py, e))?;
+    let scene = parse(py, scene_json)?;
     let (model, solver) = guard(|| Ok(compile(&scene)?)).map_err(|e| to_py_err(py, e))?;
     let cp = match checkpoint {
         Some(bytes) => Some(Checkpoint::from_bytes(&bytes).map_err(|e| to_py_err(py, e.into()))?),
@@ -98,13 +90,10 @@ pub fn start_run(
     };
     // two chunks in flight at most: the run waits for the writer
     let (tx, rx) = sync_channel(2);
-    let shared = Arc::new(Shared {
-        cancel: AtomicBool::new(false),
-        done: AtomicU64::new(0),
-    });
+    let watch = Arc::new(Watch::default());
     let mut obs = StreamObserver {
         tx: tx.clone(),
-        shared: shared.clone(),
+        watch: watch.clone(),
         rows: stream_rows.max(1),
         checkpoint_every,
         time_unit: model.scale.time,
@@ -124,7 +113,7 @@ pub fn start_run(
     });
     Ok(Run {
         rx: Mutex::new(rx),
-        shared,
+        watch,
         finished: AtomicBool::new(false),
     })
 }
@@ -157,14 +146,9 @@ impl Run {
             }
         };
         Ok(Some(match event {
-            Event::Rows(tables) => {
-                let d = PyDict::new(py);
-                for t in tables {
-                    let name = t.name;
-                    d.set_item(name, table_to_arrow(t)?)?;
-                }
-                ("rows", d).into_pyobject(py)?.into_any()
-            }
+            Event::Rows(tables) => ("rows", tables_to_py(py, tables)?)
+                .into_pyobject(py)?
+                .into_any(),
             Event::Checkpoint(bytes, t, rows) => {
                 let d = PyDict::new(py);
                 for (name, n) in rows {
@@ -189,18 +173,18 @@ impl Run {
 
     /// Ask the run to stop; the next events end with KeyboardInterrupt.
     fn cancel(&self) {
-        self.shared.cancel.store(true, Ordering::Relaxed);
+        self.watch.cancel();
     }
 
     /// Fraction of the run done.
     fn progress(&self) -> f64 {
-        self.shared.done.load(Ordering::Relaxed) as f64 / 1e6
+        self.watch.done() as f64 / 1e6
     }
 }
 
 impl Drop for Run {
     fn drop(&mut self) {
         // the thread stops at its next tick or send
-        self.shared.cancel.store(true, Ordering::Relaxed);
+        self.watch.cancel();
     }
 }
