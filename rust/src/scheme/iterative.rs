@@ -17,7 +17,7 @@ use crate::error::RunError;
 use crate::model::Model;
 use crate::simd::{lanes, modal_lanes, pad, padded, LANES};
 use crate::solver::Solver;
-use crate::special::{damped_step, one_minus_cos_over_x2, sinc};
+use crate::special::{damped_step, one_minus_cos_over_x2, one_minus_sinc_over_x2, sinc};
 use crate::state::State;
 
 /// Per-mode coefficients, LANES modes at a time: one stream through memory
@@ -170,16 +170,6 @@ fn pass_chunk_damped(
     acc
 }
 
-/// (1 - sin x / x)/x^2; its direct form loses all digits as x -> 0.
-fn g1(x: f64) -> f64 {
-    if x < 0.1 {
-        let x2 = x * x;
-        1.0 / 6.0 - x2 / 120.0 + x2 * x2 / 5040.0 - x2 * x2 * x2 / 362_880.0
-    } else {
-        (1.0 - x.sin() / x) / (x * x)
-    }
-}
-
 impl Iterative {
     pub fn new(model: &Model, solver: &Solver, set: &ModalSet, h: f64) -> Self {
         let n = set.len();
@@ -262,7 +252,7 @@ impl Iterative {
                 let x = w * h;
                 let ck = x.cos();
                 let sc = sinc(x);
-                let (gg0, gg1) = (one_minus_cos_over_x2(x), g1(x));
+                let (gg0, gg1) = (one_minus_cos_over_x2(x), one_minus_sinc_over_x2(x));
                 let a1 = h * h / m * gg1;
                 let a0 = h * h / m * (gg0 - gg1);
                 let b1 = h / m * gg0;
