@@ -12,7 +12,6 @@ use crate::checkpoint::{Bookkeeping, Checkpoint};
 use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::record::{Recorder, Table};
-use crate::scene::Method;
 use crate::solver::Solver;
 use crate::state::State;
 use crate::stepper::Stepper;
@@ -221,17 +220,13 @@ fn advance(
     // estimate of `e_in_estimate`
     let e_in = if balance { model.e_in_estimate() } else { e_in };
     let within = solver.max_energy_error * e_in * (1.0 - 1e-12);
-    let done = |n: u64, s: &State| match solver.method {
-        Method::Adaptive | Method::Graded4 | Method::Graded6 => s.t >= t_end,
-        _ => n == solver.steps,
-    };
-    let mut last = done(n, &s);
+    let mut last = stepper.done(solver, n, &s, t_end);
     while !last {
         let t_prev = s.t;
         stepper.step(model, &mut s, t_end)?;
         n += 1;
         let h = s.t - t_prev;
-        last = done(n, &s);
+        last = stepper.done(solver, n, &s, t_end);
         let e = s.total_energy();
         if !e.is_finite() {
             return Err(RunError::NonFinite {

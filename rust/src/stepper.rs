@@ -132,6 +132,16 @@ impl Stepper {
         }
     }
 
+    /// Whether a run that took `n` steps to `s` has ended: fixed steps
+    /// after the solver's count, the others at t_end.
+    #[inline]
+    pub(crate) fn done(&self, solver: &Solver, n: u64, s: &State, t_end: f64) -> bool {
+        match self {
+            Stepper::Fixed(_) => n == solver.steps,
+            _ => s.t >= t_end,
+        }
+    }
+
     pub(crate) fn modal_displacement(&mut self, s: &State, q: &mut [f64]) {
         match self {
             Stepper::Fixed(sc) => sc.modal_displacement(s, q),

@@ -630,7 +630,7 @@ granules = false
     #[test]
     fn damped_modal_kernel_repeats_the_damped_iterative_run() {
         // The iterative scheme steps every damped mode exactly under the
-        // piecewise-linear force (`scheme::damped`); the damped kernel holds
+        // piecewise-linear force (`special::damped_step`); the damped kernel holds
         // the same integrals, so the contact displacement and velocity of
         // that run follow from its forces by convolution, to rounding. The
         // exact work of the force is the boundary's stored energy plus what

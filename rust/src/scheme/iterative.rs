@@ -234,7 +234,7 @@ impl Iterative {
             // the normalisation sqrt(M) w is invertible
             assert!(w > 0.0 && m > 0.0, "mode {k}: w = {w}, M = {m}");
             let (a1, b1) = if damped {
-                // the exact damped step (`damped`): q and v decay apart
+                // the exact damped step (`special::damped_step`): q and v decay apart
                 let g = set.gamma[k];
                 let st = damped_step(w, g, m, h);
                 let f = st.free;
