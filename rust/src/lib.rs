@@ -10,10 +10,11 @@ pub mod boundary;
 pub mod builtin;
 pub mod chain;
 pub mod checkpoint;
+pub mod compile;
 pub mod contact;
-pub mod dissipation;
 pub mod error;
 pub mod excitation;
+pub mod medium;
 pub mod model;
 pub mod plan;
 pub mod precompression;
@@ -25,16 +26,17 @@ pub mod scheme;
 pub mod simd;
 pub mod solve;
 pub mod solver;
+pub mod special;
 pub mod state;
+pub mod stepper;
 pub mod units;
 
 #[cfg(feature = "python")]
 mod python;
-#[cfg(feature = "python")]
-mod python_stream;
 
+pub use compile::compile;
 pub use error::{Error, RunError, SceneError};
-pub use model::{compile, Model};
+pub use model::Model;
 pub use scene::Scene;
 pub use solve::{resume, run, Observer, Output, Silent};
 pub use solver::Solver;
@@ -42,7 +44,14 @@ pub use state::State;
 
 /// Compile and run a scene in memory with no observer.
 pub fn simulate(scene: &Scene) -> Result<Output, Error> {
+    simulate_with(scene, &mut Silent)
+}
+
+/// Compile a scene, check that its tables fit in memory
+/// (`output.max_memory`) and run it, told how far it is by `observer`: the
+/// one in-memory run of the library and the Python bindings.
+pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Output, Error> {
     let (model, solver) = compile(scene)?;
     plan::check_in_memory(&model, &solver)?;
-    Ok(run(&model, &solver, &mut Silent)?)
+    Ok(run(&model, &solver, observer)?)
 }
