@@ -336,7 +336,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         # scene.toml is in the folder already (written above, or by the run resumed)
         result.describe_into(folder, scene_toml=False)
         figures = [] if args.no_plots else write_figures(result, folder.work)
-        written = [f"{name}.parquet" for name in result.tables] + ["scene.toml", "summary.json"]
+        written = [f"{name}.parquet" for name in folder.writers] + ["scene.toml", "summary.json"]
         written += [p.name for p in figures]
     out = Path(args.resume if args.resume is not None else args.out if args.out is not None else "out")
     if not args.quiet:

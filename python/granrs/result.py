@@ -284,6 +284,9 @@ class Result:
 #: of any length is summarised in bounded memory.
 SUMMARY_ROWS = 1_000_000
 
+#: The tables a streamed run's summary and figures read back.
+SUMMARY_TABLES = ("energy", "interface", "granules")
+
 
 def streamed_result(folder: ResultFolder, stats: Mapping[str, Any], scene: Scene | None) -> Result:
     """The Result of a run streamed into an open ``folder``: its tables
@@ -295,6 +298,11 @@ def streamed_result(folder: ResultFolder, stats: Mapping[str, Any], scene: Scene
     stride = 1
     for name, writer in folder.writers.items():
         writer.flush()
+        if name not in SUMMARY_TABLES:
+            # never read for the summary or the figures (a field of
+            # 4096 x 4096 snapshots read back took 7 GB); the Result reads
+            # it from the folder when asked
+            continue
         parts = writer.parts()
         if not parts:
             continue
@@ -304,15 +312,17 @@ def streamed_result(folder: ResultFolder, stats: Mapping[str, Any], scene: Scene
             continue
         k = -(-total // SUMMARY_ROWS)
         stride = max(stride, k)
-        kept, t_last = [], None
+        kept, t_last, seen = [], None, 0
         for p in parts:
             frame = pl.read_parquet(p)
-            # every k-th distinct time: the rows of one time (chains,
-            # granules) stay together
+            # every k-th distinct time of the whole table (counted across
+            # parts): the rows of one time (chains, granules) stay together
             times = frame["t"].unique(maintain_order=True)
-            keep = times.gather_every(k)
+            keep = times.gather_every(k, offset=(-seen) % k)
+            seen += times.len()
             kept.append(frame.filter(pl.col("t").is_in(keep.implode())))
             t_last = frame.filter(pl.col("t") == frame["t"][-1])
+            del frame
         if t_last is not None:
             kept.append(t_last)
         tables[name] = pl.concat(kept).unique(maintain_order=True)
