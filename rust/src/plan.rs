@@ -4,7 +4,7 @@
 //! to change, so that no scene can reach an allocation failure (an abort
 //! that would take a Python interpreter, or a whole sweep, with it).
 
-use crate::error::SceneError;
+use crate::error::{RunError, SceneError};
 use crate::model::{BoundaryModel, Model};
 use crate::scene::{Method, Scene};
 use crate::solver::Solver;
@@ -75,8 +75,8 @@ pub fn fixed_bytes(model: &Model, solver: &Solver) -> f64 {
 /// fixed steps exactly; `adaptive`, which couples every kept mode to the
 /// contacts unfiltered, resolves the fastest one - about t_end w_max / 2
 /// steps when that is more than its largest step gives (a 6 x 6 plate of
-/// density 1e-12, w_max = 1.8e6, took 7.7e6 accepted steps over t_end =
-/// 10: w_max h = 2.3). The graded methods' extra mesh steps near events are
+/// density 1e-12, kept w_max = 1.2e6, took 7.7e6 accepted steps over t_end
+/// = 10, the estimate 6.2e6). The graded methods' extra mesh steps near events are
 /// not counted (docs/numerics.md: 0-40% on the scenes measured there).
 pub fn steps_estimate(model: &Model, solver: &Solver) -> f64 {
     let steps = solver.steps as f64;
@@ -145,6 +145,50 @@ pub fn tables_bytes(model: &Model, solver: &Solver) -> f64 {
         .iter()
         .map(|(_, rows, b)| rows * b)
         .sum()
+}
+
+/// Whether the machine can give the run its plan, asked before anything
+/// large is allocated: one fallible reservation of the plan's bytes (with a
+/// quarter more for the allocator's slack), released at once. Reserving
+/// address space touches no page, so this costs nothing where it succeeds;
+/// where it fails (an address-space limit, a machine smaller than
+/// `output.max_memory`) the run stops cleanly instead of aborting in the
+/// middle of building its state. A streamed run plans for the chunks it
+/// holds (two), not for its whole tables.
+pub fn probe(model: &Model, solver: &Solver, chunk: Option<usize>) -> Result<(), RunError> {
+    let tables = match chunk {
+        None => tables_bytes(model, solver),
+        Some(rows) => table_rows(model, solver)
+            .iter()
+            .map(|&(name, total, row)| {
+                // a chunk holds whole records: a field snapshot, a row of
+                // every granule, one of every chain
+                let per = match name {
+                    "interface" => model.chains.len() as f64,
+                    "granules" => model.granules() as f64,
+                    "field" => model.output.field.as_ref().map_or(1.0, |(grid, _)| {
+                        grid.iter().map(|&g| g as f64).product()
+                    }),
+                    _ => 1.0,
+                };
+                2.0 * total.min((rows as f64 / per).ceil() * per) * row
+            })
+            .sum(),
+    };
+    let bytes = 1.25 * (fixed_bytes(model, solver) + tables);
+    if !(bytes < isize::MAX as f64) {
+        return Err(RunError::Memory {
+            what: "the run's plan".into(),
+            bytes,
+        });
+    }
+    let mut v: Vec<u8> = Vec::new();
+    v.try_reserve_exact(bytes as usize)
+        .map_err(|_| RunError::Memory {
+            what: "the run's plan (modes, granules and tables)".into(),
+            bytes,
+        })?;
+    Ok(())
 }
 
 fn gb(x: f64) -> String {

@@ -94,6 +94,7 @@ pub fn run(
     solver: &Solver,
     observer: &mut dyn Observer,
 ) -> Result<Output, RunError> {
+    crate::plan::probe(model, solver, observer.stream_rows())?;
     let mut s = State::new(model);
     let mut stepper = Stepper::new(model, solver, &mut s)?;
     let e0 = s.total_energy();
@@ -128,6 +129,7 @@ pub fn resume(
     cp: &Checkpoint,
     observer: &mut dyn Observer,
 ) -> Result<Output, RunError> {
+    crate::plan::probe(model, solver, observer.stream_rows())?;
     let mut s = State::new(model);
     let mut stepper = Stepper::new(model, solver, &mut s)?;
     cp.restore(model, solver, &mut s, &mut stepper)?;
