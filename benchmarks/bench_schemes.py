@@ -327,7 +327,7 @@ def run_granrs(scene):
     text = json.dumps(scene)
     c0 = time.process_time()
     t0 = time.perf_counter()
-    tables, stats = _core.simulate(text, False)
+    tables, stats = _core.simulate(text)
     wall = time.perf_counter() - t0
     stats = dict(stats)
     # this process's CPU time: on a shared machine the wall clock also

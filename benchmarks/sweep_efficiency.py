@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
                 result.write(scratch / "serial" / str(i), overwrite=True)
 
     def core() -> None:
-        _core.simulate_many(jsons, False)
+        _core.simulate_many(jsons)
 
     def swept() -> None:
         out = None

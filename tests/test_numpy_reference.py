@@ -160,7 +160,7 @@ def test_agrees_with_granrs_iterative_when_installed():
         "solver": {"method": "iterative", "dt": 0.01, "iteration_tolerance": 1e-12},
         "output": {"every": 2000, "energy": False, "interface": False, "granules": False},
     }
-    _, stats = core.simulate(json.dumps(scene), False)
+    _, stats = core.simulate(json.dumps(scene))
     r = _tiny(0.01)
     assert int(stats["modes"]) == r["modes"]
     assert int(stats["steps"]) == r["steps"]

@@ -4,7 +4,7 @@ Every function takes scenes as JSON text so that the Rust side owns parsing
 and validation; the Python layer only converts to and from dicts.
 """
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, final
 
 __all__ = [
@@ -68,23 +68,32 @@ def compile_scene(scene_json: str) -> dict[str, Any]:
     Raises SceneError.
     """
 
-def simulate(scene_json: str, progress: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
+def simulate(
+    scene_json: str, progress: Callable[[int, int], object] | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run one scene in memory; return ``(tables, stats)``.
 
     ``tables`` maps the names of the recorded tables (among ``energy``,
     ``interface``, ``granules``, ``field``) to Arrow tables that expose
     ``__arrow_c_stream__``. The GIL is released during the run; Ctrl-C raises
-    KeyboardInterrupt. Raises SceneError (also for a plan over
+    KeyboardInterrupt. ``progress(done, total)``, when given, is called
+    every 50 ms while the run goes, with its parts per million done
+    (``total`` is 1_000_000); it draws nothing here (see
+    :meth:`granrs.progress.RunProgress.report`), and an exception it raises
+    stops the run and is raised in its place. Raises TypeError for a
+    ``progress`` that is not callable, SceneError (also for a plan over
     ``output.max_memory``) or RunError.
     """
 
 def simulate_many(
-    scene_jsons: Sequence[str], progress: bool = False
+    scene_jsons: Sequence[str], progress: Callable[[int, int], object] | None = None
 ) -> list[tuple[dict[str, Any], dict[str, Any]] | SceneError | RunError]:
     """Run many scenes in parallel over all cores (GIL released).
 
     A point that is refused or fails gives its exception object in its
-    place. Ctrl-C raises KeyboardInterrupt.
+    place. Ctrl-C raises KeyboardInterrupt. ``progress(done, total)``, when
+    given, is called every 50 ms with the points finished of all, as for
+    :func:`simulate`.
     """
 
 def start_run(

@@ -1,10 +1,15 @@
-"""Progress bars of the Python layer, on stderr: a run streamed into a
-folder (:class:`RunProgress`) and a sweep's points (:class:`SweepProgress`).
+"""The progress bars of granrs, on stderr - the only place that draws
+them: a run (:class:`RunProgress`) and a sweep's points
+(:class:`SweepProgress`).
 
 Both draw one line through :class:`Line`: on a terminal it is redrawn in
 place; otherwise a line is printed at every tenth of the work, so that
-logs stay short. (A run kept in memory, ``granrs.simulate(scene)`` without
-``out``, draws its bar in the Rust core.)
+logs stay short. The Rust core draws nothing: a run streamed into a folder
+is polled by :func:`granrs.solve.simulate_stream`, and a run kept in memory
+(``granrs.simulate(scene)`` without ``out``; also ``_core.simulate_many``)
+calls the ``progress(done, total)`` it is given - :meth:`RunProgress.report`
+- every 50 ms from the thread that waits for it, while it checks for
+Ctrl-C.
 """
 
 from __future__ import annotations
@@ -74,27 +79,46 @@ class Line:
 
 class RunProgress:
     """The bar of one run: the fraction of its time span done, the time
-    elapsed and an ETA, shown once the run has taken ``delay`` seconds."""
+    elapsed and an ETA, shown once the run has taken ``delay`` seconds.
 
-    def __init__(self, enabled: bool, stream: Any = None, delay: float = 2.0) -> None:
+    With a ``unit`` (``"points"``), :meth:`report` shows ``done/total unit``
+    in place of the percentage.
+    """
+
+    def __init__(self, enabled: bool, stream: Any = None, delay: float = 2.0, unit: str = "") -> None:
         self.line = Line(enabled, stream)
         self.delay = delay
+        self.unit = unit
         self.start = time.perf_counter()
+
+    @property
+    def enabled(self) -> bool:
+        return self.line.enabled
 
     def due(self) -> bool:
         """Whether the bar is shown now (enabled, and the run has taken
         longer than ``delay``)."""
         return self.line.enabled and time.perf_counter() - self.start > self.delay
 
-    def update(self, fraction: float) -> None:
-        """Draw the bar at ``fraction`` of the run done (when it is due)."""
+    def update(self, fraction: float, count: str | None = None) -> None:
+        """Draw the bar at ``fraction`` of the run done (when it is due);
+        ``count`` replaces the percentage."""
         elapsed = time.perf_counter() - self.start
         if not self.line.enabled or elapsed <= self.delay:
             return
         eta = elapsed * (1 - fraction) / fraction if fraction > 0 else float("nan")
         filled = int(30 * fraction)
-        text = f"[{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f}%  {elapsed:6.1f}s elapsed, ETA {eta:6.1f}s"
+        if count is None:
+            count = f"{100 * fraction:5.1f}%"
+        text = f"[{'#' * filled}{'.' * (30 - filled)}] {count}  {elapsed:6.1f}s elapsed, ETA {eta:6.1f}s"
         self.line.show(text, int(10 * fraction))
+
+    def report(self, done: int, total: int) -> None:
+        """``done`` of ``total`` (parts of a run, or points) finished: the
+        ``progress`` callable of ``_core.simulate`` and
+        ``_core.simulate_many``."""
+        fraction = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
+        self.update(fraction, f"{done}/{total} {self.unit}" if self.unit else None)
 
     def close(self) -> None:
         self.line.close()

@@ -53,7 +53,11 @@ def simulate(
                 "output.checkpoint_every",
                 "checkpoints are written into a result folder: give out= (or use granrs run --out)",
             )
-        tables, stats = _core.simulate(scene.to_json(), bool(progress))
+        bar = RunProgress(bool(progress))
+        try:
+            tables, stats = _core.simulate(scene.to_json(), bar.report if bar.enabled else None)
+        finally:
+            bar.close()
         return Result(tables, stats, scene)
     with ResultFolder(out, overwrite=overwrite) as folder:
         # First, as granrs run does: a killed run's partial folder holds it.

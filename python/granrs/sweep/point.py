@@ -142,7 +142,7 @@ def run_point(
         point_scene = scene if isinstance(scene, Scene) else Scene.from_json(scene)
     except SceneError as err:
         return PointOutcome.refusal(err)
-    outcome = _core.simulate_many([_one_thread(point_scene)], False)[0]
+    outcome = _core.simulate_many([_one_thread(point_scene)])[0]
     if isinstance(outcome, SceneError):
         return PointOutcome.refusal(outcome)
     if isinstance(outcome, BaseException):

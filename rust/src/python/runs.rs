@@ -1,7 +1,7 @@
 //! The blocking calls: scenes in and out (normalised JSON, TOML, the
 //! built-ins and the key reference), what a scene compiles to, and runs -
 //! one, or many on all cores - off the GIL while this thread watches for
-//! Ctrl-C and draws the progress bar.
+//! Ctrl-C and reports progress to the callable it is given.
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde_json::Value;
 
 use super::convert::{guard, json_to_py, output_to_py, parse, to_py_err};
-use super::watch::{watched, Watch, WatchObserver};
+use super::watch::{progress_callable, watched, Watch, WatchObserver};
 use crate::error::{Error, RunError};
 use crate::scene::Scene;
 use crate::solve::Output;
@@ -94,16 +94,19 @@ pub(super) fn compile_scene<'py>(py: Python<'py>, scene_json: &str) -> PyResult<
     json_to_py(py, &info)
 }
 
-/// Run one scene: (tables, stats).
+/// Run one scene: (tables, stats). `progress(done, total)`, when given, is
+/// called every 50 ms with the run's parts per million done (total
+/// 1_000_000).
 #[pyfunction]
-#[pyo3(signature = (scene_json, progress = false))]
+#[pyo3(signature = (scene_json, progress = None))]
 pub(super) fn simulate<'py>(
     py: Python<'py>,
     scene_json: &str,
-    progress: bool,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let progress = progress_callable(py, progress)?;
     let scene = parse(py, scene_json)?;
-    match watched(py, progress, 1_000_000, "", |w| run_scene(&scene, w, true))? {
+    match watched(py, progress, 1_000_000, |w| run_scene(&scene, w, true))? {
         Ok(out) => output_to_py(py, out),
         Err(e) => Err(to_py_err(py, e)),
     }
@@ -111,15 +114,18 @@ pub(super) fn simulate<'py>(
 
 /// Run many scenes on all cores. Each entry is (tables, stats), or the
 /// exception (SceneError / RunError) of a point that was refused or failed.
+/// `progress(done, total)`, when given, is called every 50 ms with the
+/// points finished of all.
 #[pyfunction]
-#[pyo3(signature = (scene_jsons, progress = false))]
+#[pyo3(signature = (scene_jsons, progress = None))]
 pub(super) fn simulate_many<'py>(
     py: Python<'py>,
     scene_jsons: Vec<String>,
-    progress: bool,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
+    let progress = progress_callable(py, progress)?;
     let n = scene_jsons.len() as u64;
-    let results: Vec<Result<Output, Error>> = watched(py, progress, n.max(1), "points", |w| {
+    let results: Vec<Result<Output, Error>> = watched(py, progress, n.max(1), |w| {
         scene_jsons
             .par_iter()
             .map(|js| {

@@ -1,14 +1,14 @@
 //! A run watched from Python: the flag that cancels it and its progress,
 //! shared between the thread that runs and the thread that holds the GIL
 //! (one run or many, blocking or streamed), and the blocking wait that
-//! polls Ctrl-C and draws the progress bar.
+//! polls Ctrl-C and reports progress to a Python callable (which draws it:
+//! `granrs.progress`).
 
-use std::io::Write;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 
 use crate::solve::Observer;
@@ -58,13 +58,15 @@ impl Observer for WatchObserver<'_> {
     }
 }
 
-/// Run `work` off the GIL; poll Ctrl-C and draw progress (done/total) after
-/// two seconds when asked.
+/// Run `work` off the GIL. Every 50 ms, in one visit to the GIL, poll
+/// Ctrl-C and report `progress(done, total)` when given a callable; the
+/// drawing (and its delay) is Python's, `granrs.progress`. A signal, or an
+/// exception of `progress`, cancels the run and is the error returned once
+/// its thread has stopped; `progress` is not called again after one.
 pub(crate) fn watched<T: Send>(
     py: Python<'_>,
-    progress: bool,
+    progress: Option<Py<PyAny>>,
     total: u64,
-    unit: &str,
     work: impl FnOnce(&Watch) -> T + Send,
 ) -> PyResult<T> {
     let watch = Arc::new(Watch::default());
@@ -80,43 +82,25 @@ pub(crate) fn watched<T: Send>(
                 let _ = done_tx.send(());
                 out
             });
-            let start = Instant::now();
-            let mut drawn = false;
             loop {
                 match done_rx.recv_timeout(Duration::from_millis(50)) {
                     Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
                     Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
                 }
-                if interrupted.is_none() {
-                    if let Err(e) = Python::attach(|py| py.check_signals()) {
-                        watch.cancel();
-                        interrupted = Some(e);
+                if interrupted.is_some() {
+                    continue;
+                }
+                let visit = Python::attach(|py| {
+                    py.check_signals()?;
+                    if let Some(report) = &progress {
+                        report.call1(py, (watch.done().min(total), total))?;
                     }
+                    Ok::<(), PyErr>(())
+                });
+                if let Err(e) = visit {
+                    watch.cancel();
+                    interrupted = Some(e);
                 }
-                let el = start.elapsed().as_secs_f64();
-                if progress && el > 2.0 {
-                    let done = watch.done().min(total);
-                    let frac = done as f64 / total as f64;
-                    let eta = if frac > 0.0 {
-                        el * (1.0 - frac) / frac
-                    } else {
-                        f64::NAN
-                    };
-                    let bar: String = (0..30)
-                        .map(|i| if (i as f64) < 30.0 * frac { '#' } else { '.' })
-                        .collect();
-                    let count = if unit.is_empty() {
-                        format!("{:5.1}%", 100.0 * frac)
-                    } else {
-                        format!("{done}/{total} {unit}")
-                    };
-                    eprint!("\r[{bar}] {count}  {el:6.1}s elapsed, ETA {eta:6.1}s ");
-                    let _ = std::io::stderr().flush();
-                    drawn = true;
-                }
-            }
-            if drawn {
-                eprintln!();
             }
             handle.join()
         })
@@ -125,4 +109,18 @@ pub(crate) fn watched<T: Send>(
         return Err(e);
     }
     result.map_err(|_| PyRuntimeError::new_err("granrs: internal error (a worker thread panicked)"))
+}
+
+/// The `progress` argument of a blocking run: a callable, or None.
+pub(crate) fn progress_callable(
+    py: Python<'_>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Option<Py<PyAny>>> {
+    match progress {
+        Some(p) if !p.bind(py).is_callable() => Err(PyTypeError::new_err(format!(
+            "progress must be a callable progress(done, total) or None, not {}",
+            p.bind(py).get_type().name()?
+        ))),
+        p => Ok(p),
+    }
 }
