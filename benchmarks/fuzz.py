@@ -46,8 +46,10 @@ def main() -> int:
     parser.add_argument(
         "--max-work",
         type=float,
-        default=None,
-        help="classify as 'long' (not run) a valid scene with more steps x (modes + granules)",
+        default=2e7,
+        help="classify as 'long' (not run) a valid scene with more steps x (modes + granules + 1), the steps "
+        "from info's steps_estimate (adaptive: its fastest kept mode); default 2e7, as rust/tests/fuzz.rs, "
+        "whose runs take seconds; 0 runs every case",
     )
     parser.add_argument("--no-write", action="store_true", help="skip writing and reading back each result")
     parser.add_argument("--only", type=int, action="append", help="run only case INDEX (repeatable)")
@@ -77,7 +79,7 @@ def main() -> int:
                     return
                 name, mutations = case(args.seed, index)
                 scene = fuzzing.apply(fuzzing.bases()[name], mutations)
-                outcome = worker.run(scene, args.max_work, not args.no_write)
+                outcome = worker.run(scene, args.max_work or None, not args.no_write)
                 with lock:
                     results[index] = (fuzzing.describe(name, mutations), outcome)
                     done = len(results)
@@ -134,7 +136,7 @@ def issue(args: argparse.Namespace) -> int:
     bad = 0
     try:
         for name, base, mutations in fuzzing.issue_reproducers():
-            outcome = worker.run(fuzzing.apply(base, mutations), args.max_work, not args.no_write)
+            outcome = worker.run(fuzzing.apply(base, mutations), args.max_work or None, not args.no_write)
             bad += outcome.bad
             text = fuzzing.describe(name, mutations)
             print(f"{outcome.cls:<9} {outcome.stage:<8} {outcome.seconds:7.2f} s  {text}  -> {outcome.detail[:120]}")

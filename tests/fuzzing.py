@@ -465,7 +465,7 @@ def _preset_reference() -> dict[str, Any]:
 
 
 def issue_reproducers() -> list[tuple[str, dict[str, Any], list[Mutation]]]:
-    """The reproducers the reliability issue lists, as cases: on the
+    """The reproducers the two reliability issues list, as cases: on the
     reference scene with t_end = 6 and 4 granules unless they say otherwise.
     (The "accepted and ignored" keys run, so they classify as ``ran``.)"""
     ref = bases()["reference"]
@@ -496,6 +496,24 @@ def issue_reproducers() -> list[tuple[str, dict[str, Any], list[Mutation]]]:
         ("wall", wall, [("set", ("solver", "tolerance"), 1e-9)]),
         ("wall", wall, [("set", ("solver", "mollify"), True)]),
         ("wall", wall, [("set", ("output", "field_grid"), [8, 8])]),
+        # the second hostile pass (wrong numbers, aborts, hangs)
+        ("wall", wall, [("set", ("solver", "method"), "adaptive"), ("set", ("t_end",), 1e-10)]),
+        ("wall", wall, [("set", ("solver", "method"), "adaptive"), ("set", ("t_end",), 1e-12)]),
+        ("wall", wall, [("set", ("solver", "method"), "graded4"), ("set", ("t_end",), 5e-324)]),
+        (
+            "wall",
+            wall,
+            [
+                ("set", ("solver", "method"), "adaptive"),
+                ("set", ("t_end",), 1e-8),
+                ("set", ("chains", 0, "granules"), 1000),
+                ("set", ("output", "every"), 1),
+            ],
+        ),
+        ("reference", ref, [("set", ("solver", "iteration_tolerance"), 1e-2)]),
+        ("reference", ref, [("set", ("boundary", "load"), "point")]),
+        ("reference", ref, [("set", ("output", "breather_granules"), 5)]),
+        ("plate", plate, [("set", ("boundary", "density"), 1e-12), ("set", ("solver", "method"), "splitting")]),
     ]
 
 

@@ -71,3 +71,31 @@ def test_a_streamed_run_keeps_its_field_without_reading_it_back(tmp_path) -> Non
     back = granrs.load(tmp_path / "run")
     assert back.field.height == res.field.height > 0
     assert back.summary["transmitted_fraction"] == res.summary["transmitted_fraction"]
+
+
+PROBE = """
+import resource, sys
+import granrs
+scene = granrs.Scene({"t_end": 3.0, "boundary": {"kind": "wall"},
+    "chains": [{"kind": "homogeneous", "granules": 10_000_000, "velocity": 1.0}],
+    "solver": {"method": "adaptive"}, "output": {"interface": False, "energy": False}})
+resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[1]), int(sys.argv[1])))
+try:
+    granrs.simulate(scene)
+except granrs.RunError as err:
+    print("RunError", err.reason)
+"""
+
+
+def test_a_plan_the_address_space_cannot_hold_stops_cleanly(tmp_path) -> None:
+    # 10^7 granules under adaptive plan 3.4 GB, under the default 4 GB
+    # output.max_memory; with 2 GB of address space the run used to abort
+    # (SIGABRT) while building its state
+    import subprocess
+    import sys
+
+    script = tmp_path / "probe.py"
+    script.write_text(PROBE)
+    done = subprocess.run([sys.executable, str(script), str(2 << 30)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "RunError memory"
