@@ -47,9 +47,9 @@ def main() -> int:
         "--max-work",
         type=float,
         default=2e7,
-        help="classify as 'long' (not run) a valid scene with more steps x (modes + granules + 1), the steps "
-        "from info's steps_estimate (adaptive: its fastest kept mode); default 2e7, as rust/tests/fuzz.rs, "
-        "whose runs take seconds; 0 runs every case",
+        help="classify as 'long' (not run) a valid scene of more work than this: info's work_estimate, steps "
+        "(adaptive: its fastest kept mode and damped contact) x passes a step x (modes + granules + 1); "
+        "default 2e7, whose runs take seconds; 0 runs every case",
     )
     parser.add_argument("--no-write", action="store_true", help="skip writing and reading back each result")
     parser.add_argument("--only", type=int, action="append", help="run only case INDEX (repeatable)")

@@ -563,11 +563,12 @@ def run_case(scene: Any, report: Any = None, max_work: float | None = None, writ
         say("compile")
         info = parsed.info()
         if max_work is not None:
-            # the adaptive controller's steps follow the fastest kept mode
+            # the core's estimate: steps (adaptive: its fastest kept mode
+            # and damped contact) x passes a step x (modes + granules + 1)
             steps = float(info.get("steps_estimate", info.get("steps", 0)))
-            work = steps * (float(info.get("modes", 0)) + float(info.get("granules", 0)) + 1.0)
+            work = float(info.get("work_estimate", steps * (info.get("modes", 0) + info.get("granules", 0) + 1)))
             if work > max_work:
-                return Outcome("long", f"{steps:.0f} steps x {info.get('modes')} modes", stage, info)
+                return Outcome("long", f"{steps:.0f} steps x {info.get('modes')} modes, work {work:.3g}", stage, info)
         stage = "run"
         say("run", info)
         result = granrs.simulate(parsed, progress=False)

@@ -89,7 +89,56 @@ pub fn steps_estimate(model: &Model, solver: &Solver) -> f64 {
         _ => None,
     };
     let w_max = set.map_or(0.0, |s| s.omega.iter().cloned().fold(0.0, f64::max));
-    steps.max((model.t_end * w_max / 2.0).ceil())
+    // its explicit damping kicks resolve the fastest damped contact's
+    // relaxation time mu / (1.5 alpha k d^(1/2)) at its peak overlap (a
+    // Hunt-Crossley alpha of 4e11 took minutes over 56 nominal steps)
+    let tau = damping_time(model);
+    steps
+        .max((model.t_end * w_max / 2.0).ceil())
+        .max((model.t_end / tau).ceil())
+}
+
+/// The shortest relaxation time of a damped contact (infinite without
+/// damping), at twice the largest impact speed as `Model::contact_time`.
+fn damping_time(model: &Model) -> f64 {
+    let Some(alpha) = &model.damping else {
+        return f64::INFINITY;
+    };
+    let v = 2.0 * model.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+    let mut tau = f64::INFINITY;
+    for ch in &model.chains {
+        for g in ch.range() {
+            let (a, k) = (alpha.get(g).copied().unwrap_or(0.0), model.k[g]);
+            if !(a > 0.0 && k > 0.0) {
+                continue;
+            }
+            let mu = if g < ch.last() {
+                let (m1, m2) = (model.mass[g], model.mass[g + 1]);
+                m1 * m2 / (m1 + m2)
+            } else {
+                model.mass[g]
+            };
+            let d = crate::contact::peak_overlap(mu, v.max(1e-300), k);
+            tau = tau.min(mu / (1.5 * a * k * d.sqrt()));
+        }
+    }
+    tau
+}
+
+/// Work of a run in units of one pass over its degrees of freedom: the
+/// estimated steps, times the passes a step takes (composition stages;
+/// `adaptive`: three steps of its base, for the step doubling), times the
+/// modes and granules (and one). The fuzz run's "long" class is above 2e7.
+pub fn work_estimate(model: &Model, solver: &Solver) -> f64 {
+    let passes = match solver.method {
+        Method::Iterative | Method::Splitting => 1.0,
+        Method::Splitting4 => 3.0,
+        Method::Graded4 => 5.0,
+        Method::Graded6 => 9.0,
+        Method::Adaptive if model.damping.is_none() && model.drives.is_none() => 27.0,
+        Method::Adaptive => 9.0,
+    };
+    steps_estimate(model, solver) * passes * (model.modes() + model.granules() + 1) as f64
 }
 
 /// Bytes of the field evaluator (two sine tables, the mode grid and the

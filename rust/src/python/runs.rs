@@ -69,6 +69,7 @@ pub(super) fn compile_scene<'py>(py: Python<'py>, scene_json: &str) -> PyResult<
             "dt": sv.dt * u.time,
             "steps": sv.steps,
             "steps_estimate": plan::steps_estimate(&m, &sv),
+            "work_estimate": plan::work_estimate(&m, &sv),
             "modes": m.modes(),
             "modes_considered": m.modes_considered(),
             "modes_merged": m.modes_merged(),
