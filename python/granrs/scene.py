@@ -172,7 +172,6 @@ def _assign(data: dict[str, Any], key: str, value: Any, reference: dict[str, Any
             raise _refuse(key, f"'{parent}' is a value, not a table or list")
 
 
-
 def _read_text(path: str | os.PathLike[str]) -> str:
     """A scene file's text: UTF-8 (TOML and JSON both are), or a SceneError
     that says where it is not."""
@@ -183,6 +182,7 @@ def _read_text(path: str | os.PathLike[str]) -> str:
         raise SceneError(
             f"{path}: not UTF-8 text (byte 0x{data[err.start]:02x} at offset {err.start}); save the scene as UTF-8"
         ) from err
+
 
 class Scene:
     """A validated scene. Construct from a dict, TOML or JSON; never mutated.

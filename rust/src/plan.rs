@@ -215,9 +215,11 @@ pub fn probe(model: &Model, solver: &Solver, chunk: Option<usize>) -> Result<(),
                 let per = match name {
                     "interface" => model.chains.len() as f64,
                     "granules" => model.granules() as f64,
-                    "field" => model.output.field.as_ref().map_or(1.0, |(grid, _)| {
-                        grid.iter().map(|&g| g as f64).product()
-                    }),
+                    "field" => model
+                        .output
+                        .field
+                        .as_ref()
+                        .map_or(1.0, |(grid, _)| grid.iter().map(|&g| g as f64).product()),
                     _ => 1.0,
                 };
                 2.0 * total.min((rows as f64 / per).ceil() * per) * row
@@ -225,7 +227,7 @@ pub fn probe(model: &Model, solver: &Solver, chunk: Option<usize>) -> Result<(),
             .sum(),
     };
     let bytes = 1.25 * (fixed_bytes(model, solver) + tables);
-    if !(bytes < isize::MAX as f64) {
+    if bytes.is_nan() || bytes >= isize::MAX as f64 {
         return Err(RunError::Memory {
             what: "the run's plan".into(),
             bytes,

@@ -326,3 +326,29 @@ dt = 0.01
         solver.steps as f64
     );
 }
+
+/// `adaptive` resolves a stiff damped contact's relaxation time with its
+/// explicit kicks: its step estimate follows mu / (1.5 alpha k d^(1/2))
+/// (Hunt-Crossley alpha = 3.8e11 ran for minutes over 56 nominal steps),
+/// and a mild damping leaves the estimate at the nominal steps.
+#[test]
+fn the_adaptive_estimate_follows_a_stiff_damped_contact() {
+    let damped = |alpha: &str| {
+        edit(
+            &on_wall(&small()),
+            &[
+                ("solver", "method", "\"adaptive\""),
+                ("chains", "damping", alpha),
+            ],
+        )
+    };
+    let (model, solver) = granrs::compile(&scene(&damped("3.8e11"))).unwrap();
+    let est = granrs::plan::steps_estimate(&model, &solver);
+    assert!(est > 1e12, "estimate {est}");
+    assert!(granrs::plan::work_estimate(&model, &solver) > 1e13);
+    let (model, solver) = granrs::compile(&scene(&damped("0.1"))).unwrap();
+    assert_eq!(
+        granrs::plan::steps_estimate(&model, &solver),
+        solver.steps as f64
+    );
+}

@@ -243,7 +243,7 @@ const GROW_RUNGS: usize = graded::RUNGS as usize;
 /// Round-off of a difference of two states, in ulps of their size.
 const ROUNDOFF: f64 = 16.0;
 /// The smallest positive f64 (a subnormal).
-const SUBNORMAL: f64 = 4.940_656_458_412_465_4e-324;
+const SUBNORMAL: f64 = f64::from_bits(1);
 /// Aim below the bound by this factor (fewer rejections).
 const SAFETY: f64 = 0.5;
 
