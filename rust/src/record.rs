@@ -484,3 +484,22 @@ impl Recorder {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::capacity;
+
+    #[test]
+    fn a_table_reserves_what_it_will_hold() {
+        // in memory: every record of the run
+        assert_eq!(capacity(5, 10_000_000, None), 50_000_000);
+        // streamed: whole records up to the first multiple at or past the
+        // chunk - a field snapshot larger than a chunk is one chunk (a
+        // buffer grown by doubling from a chunk held 2x a 4096 x 4096
+        // snapshot, and 3x while it moved)
+        let snapshot = 4096 * 4096;
+        assert_eq!(capacity(8, snapshot, Some(65_536)), snapshot);
+        assert_eq!(capacity(1000, 3, Some(10)), 12);
+        assert_eq!(capacity(1000, 1, Some(65_536)), 1000);
+    }
+}
