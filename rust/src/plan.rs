@@ -169,7 +169,7 @@ pub fn table_rows(model: &Model, solver: &Solver) -> Vec<(&'static str, f64, f64
     let nc = model.chains.len() as f64;
     // adaptive and graded runs keep their rows on the time grid of the
     // nominal step (`solve::advance`), so these are theirs too
-    let records = (solver.steps as f64 / o.every as f64).floor() + 2.0;
+    let records = crate::record::records_of(solver.steps, o.every) as f64;
     let mut out = Vec::new();
     if o.energy {
         let cols = 6.0 + if nc > 1.0 { 3.0 * nc } else { 0.0 };
@@ -182,7 +182,7 @@ pub fn table_rows(model: &Model, solver: &Solver) -> Vec<(&'static str, f64, f64
         out.push(("granules", records * model.granules() as f64, 5.0 * F64));
     }
     if let Some((grid, every)) = &o.field {
-        let snaps = (solver.steps as f64 / *every as f64).floor() + 2.0;
+        let snaps = crate::record::records_of(solver.steps, *every) as f64;
         let pts: f64 = grid.iter().map(|&g| g as f64).product();
         out.push(("field", snaps * pts, 4.0 * F64));
     }
@@ -197,8 +197,8 @@ pub fn tables_bytes(model: &Model, solver: &Solver) -> f64 {
 }
 
 /// Whether the machine can give the run its plan, asked before anything
-/// large is allocated: one fallible reservation of the plan's bytes (with a
-/// quarter more for the allocator's slack), released at once. Reserving
+/// large is allocated: one fallible reservation of the plan's bytes (whose
+/// per-granule counts are rounded up from measured peaks), released at once. Reserving
 /// address space touches no page, so this costs nothing where it succeeds;
 /// where it fails (an address-space limit, a machine smaller than
 /// `output.max_memory`) the run stops cleanly instead of aborting in the
@@ -226,7 +226,9 @@ pub fn probe(model: &Model, solver: &Solver, chunk: Option<usize>) -> Result<(),
             })
             .sum(),
     };
-    let bytes = 1.25 * (fixed_bytes(model, solver) + tables);
+    // less the model's own per-granule arrays (mass, 1/mass, k, gap), which
+    // the plan counts and which exist already
+    let bytes = fixed_bytes(model, solver) + tables - 4.0 * F64 * model.granules() as f64;
     if bytes.is_nan() || bytes >= isize::MAX as f64 {
         return Err(RunError::Memory {
             what: "the run's plan".into(),

@@ -163,7 +163,14 @@ pub struct Recorder {
 /// Records a run keeps (adaptive and graded runs record on the time grid of
 /// the nominal step, so theirs are at most these too).
 pub fn records(model: &Model, solver: &Solver) -> u64 {
-    solver.steps / model.output.every + 2
+    records_of(solver.steps, model.output.every)
+}
+
+/// Rows of a table kept every `every`-th of `steps` steps: t = 0, each
+/// multiple of `every`, and the last step when it is not one (for adaptive
+/// and graded runs, the crossings of the nominal time grid: no more).
+pub fn records_of(steps: u64, every: u64) -> u64 {
+    1 + steps / every + u64::from(!steps.is_multiple_of(every))
 }
 
 /// Rows a table holds at most: in memory, the whole run's (`records`
@@ -266,7 +273,7 @@ impl Recorder {
             (Some((grid, every)), Some(set)) => {
                 let eval = FieldEval::new(set, grid);
                 let pts = eval.xs.len() * eval.ys.len();
-                let snaps = solver.steps / every + 2;
+                let snaps = records_of(solver.steps, *every);
                 let table = Table::new(
                     "field",
                     &[
@@ -501,5 +508,14 @@ mod tests {
         assert_eq!(capacity(8, snapshot, Some(65_536)), snapshot);
         assert_eq!(capacity(1000, 3, Some(10)), 12);
         assert_eq!(capacity(1000, 1, Some(65_536)), 1000);
+    }
+
+    #[test]
+    fn records_count_t0_the_multiples_and_the_last() {
+        use super::records_of;
+        assert_eq!(records_of(30, 10), 4);
+        assert_eq!(records_of(31, 10), 5);
+        assert_eq!(records_of(1, 10), 2);
+        assert_eq!(records_of(1, 1), 2);
     }
 }

@@ -92,9 +92,11 @@ fn tolerances_that_cannot_be_met_are_refused() {
 
 #[test]
 fn plans_above_the_memory_limit_are_refused_before_allocating() {
+    // 9 snapshots of 4096 x 4096 points, 32 B each: 4.8 GB
     let field = edit(
         &small(),
         &[
+            ("", "t_end", "8.0"),
             ("output", "field", "true"),
             ("output", "field_grid", "[4096, 4096]"),
         ],
