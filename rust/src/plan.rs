@@ -76,8 +76,9 @@ pub fn fixed_bytes(model: &Model, solver: &Solver) -> f64 {
 /// contacts unfiltered, resolves the fastest one - about t_end w_max / 2
 /// steps when that is more than its largest step gives (a 6 x 6 plate of
 /// density 1e-12, kept w_max = 1.2e6, took 7.7e6 accepted steps over t_end
-/// = 10, the estimate 6.2e6). The graded methods' extra mesh steps near events are
-/// not counted (docs/numerics.md: 0-40% on the scenes measured there).
+/// = 10, the estimate 6.2e6). The graded methods' extra mesh steps near
+/// events are not counted (graded6 at dt 0.01: 1386 steps for 1000 nominal
+/// on that plate, 40 for 30 on a 10^7-granule wall chain at dt 0.1).
 pub fn steps_estimate(model: &Model, solver: &Solver) -> f64 {
     let steps = solver.steps as f64;
     if solver.method != Method::Adaptive {
@@ -207,22 +208,14 @@ pub fn tables_bytes(model: &Model, solver: &Solver) -> f64 {
 pub fn probe(model: &Model, solver: &Solver, chunk: Option<usize>) -> Result<(), RunError> {
     let tables = match chunk {
         None => tables_bytes(model, solver),
+        // what the recorder reserves for a chunk (whole records: a field
+        // snapshot, a row of every granule), one filling and one handed on
         Some(rows) => table_rows(model, solver)
             .iter()
             .map(|&(name, total, row)| {
-                // a chunk holds whole records: a field snapshot, a row of
-                // every granule, one of every chain
-                let per = match name {
-                    "interface" => model.chains.len() as f64,
-                    "granules" => model.granules() as f64,
-                    "field" => model
-                        .output
-                        .field
-                        .as_ref()
-                        .map_or(1.0, |(grid, _)| grid.iter().map(|&g| g as f64).product()),
-                    _ => 1.0,
-                };
-                2.0 * total.min((rows as f64 / per).ceil() * per) * row
+                let per = crate::record::per_record(model, name);
+                let records = (total / per as f64).round() as u64;
+                2.0 * crate::record::capacity(records, per, Some(rows)) as f64 * row
             })
             .sum(),
     };

@@ -94,24 +94,18 @@ impl Table {
 
     /// An empty table of the same columns, reserving `rows`.
     fn empty_like(&self, rows: usize) -> Result<Table, RunError> {
-        let columns = self
+        let cols: Vec<(&str, Kind, f64)> = self
             .columns
             .iter()
             .map(|c| {
-                Ok(Column {
-                    name: c.name.clone(),
-                    data: match c.data {
-                        ColumnData::F64(_) => ColumnData::F64(reserved(self.name, rows)?),
-                        ColumnData::I32(_) => ColumnData::I32(reserved(self.name, rows)?),
-                    },
-                    unit: c.unit,
-                })
+                let kind = match c.data {
+                    ColumnData::F64(_) => Kind::F,
+                    ColumnData::I32(_) => Kind::I,
+                };
+                (c.name.as_str(), kind, c.unit)
             })
-            .collect::<Result<_, RunError>>()?;
-        Ok(Table {
-            name: self.name,
-            columns,
-        })
+            .collect();
+        Table::new(self.name, &cols, rows)
     }
 
     fn convert_to_scene_units(&mut self) {
@@ -173,10 +167,25 @@ pub fn records_of(steps: u64, every: u64) -> u64 {
     1 + steps / every + u64::from(!steps.is_multiple_of(every))
 }
 
+/// Rows one record adds to `table`: one of the energy, one per chain of the
+/// interface, one per granule, one per point of a field snapshot.
+pub(crate) fn per_record(model: &Model, table: &str) -> usize {
+    match table {
+        "interface" => model.chains.len(),
+        "granules" => model.granules(),
+        "field" => model
+            .output
+            .field
+            .as_ref()
+            .map_or(1, |(grid, _)| grid.iter().product()),
+        _ => 1,
+    }
+}
+
 /// Rows a table holds at most: in memory, the whole run's (`records`
 /// records of `per` rows each, which the plan accepted); streamed, the first
 /// multiple of `per` at or past the chunk, when a chunk is handed out.
-fn capacity(records: u64, per: usize, chunk: Option<usize>) -> usize {
+pub(crate) fn capacity(records: u64, per: usize, chunk: Option<usize>) -> usize {
     let total = (records as usize).saturating_mul(per);
     match chunk {
         Some(c) if per > 0 => total.min(c.div_ceil(per).saturating_mul(per)),
@@ -252,7 +261,7 @@ impl Recorder {
                     ("breather_energy", Kind::F, e),
                     ("last_velocity", Kind::F, v),
                 ],
-                capacity(n, nc, chunk),
+                capacity(n, per_record(model, "interface"), chunk),
             )
         });
         let granules = o.granules.then(|| {
@@ -266,7 +275,7 @@ impl Recorder {
                     ("v", Kind::F, v),
                     ("force", Kind::F, f),
                 ],
-                capacity(n, model.granules(), chunk),
+                capacity(n, per_record(model, "granules"), chunk),
             )
         });
         let field = match (&o.field, model.boundary.field_modes()) {

@@ -75,6 +75,12 @@ impl Adaptive {
         self.h0 / (1u64 << level) as f64
     }
 
+    fn accept(&mut self, h: f64) {
+        self.accepted += 1;
+        self.h_min = self.h_min.min(h);
+        self.h_max = self.h_max.max(h);
+    }
+
     fn scheme(&mut self, model: &Model, level: usize) -> Result<&mut Scheme, RunError> {
         let h = self.h(level);
         if self.levels[level].is_none() {
@@ -183,9 +189,7 @@ impl Adaptive {
                 // run of a few subnormals): take it as it is
                 self.advance(model, s, level, 1)?;
                 s.t = t_end;
-                self.accepted += 1;
-                self.h_min = self.h_min.min(h);
-                self.h_max = self.h_max.max(h);
+                self.accept(h);
                 return Ok(());
             }
             self.start.clone_from(s);
@@ -221,9 +225,7 @@ impl Adaptive {
             } else {
                 self.start.t + h
             };
-            self.accepted += 1;
-            self.h_min = self.h_min.min(h);
-            self.h_max = self.h_max.max(h);
+            self.accept(h);
             // error ~ h^5 per step: doubling the step costs 32x. (Jumping
             // several levels at once, down on rejection or up on a small
             // error, was tried: more rejections and a looser error.)
