@@ -34,6 +34,31 @@ work (summary, Parquet) costs 3-15% on top. (With the earlier core, whose
 watcher woke every 50 ms, the serial loop took 7.06 s wall for 6.23 s CPU
 and the sweep 3.41 s with 3 threads: efficiency 1.04, 0.92 against the
 serial CPU time.)
+
+``--scale`` measures instead what a sweep at cluster scale costs against
+its points' core time (the sum of their ``wall_seconds``), all in one run,
+on a 20-granule dimer on a wall (t_end = 20, splitting at dt = 0.01):
+
+- ``--scale-points`` (4000) points in memory on 1 and on 2 worker threads,
+  and into a folder with the summaries only (1 worker): wall / core time,
+  the 1 -> 2 speedup, the folder's files;
+- ``--cli-points`` (100000) points through ``granrs sweep --out``: wall /
+  (core time / cores), files, the command's peak RSS; then the same sweep
+  killed (SIGKILL) half way and run again: points missing or twice;
+- ``--dask-points`` (10000) points on a dask LocalCluster of 1 and of 2
+  worker processes (one thread each): the speedup.
+
+``--skip-cli`` and ``--skip-dask`` leave those parts out.
+
+Measured with ``--scale --wait-idle 15`` on the 2-core machine while other
+work kept its load average at 9 (the sweep's process got about 0.45 of a
+core whatever its worker count, so the speedups below measure the load,
+not the sweep): 4000 points in memory, 1 worker, 4.04 s for 2.67 s of core
+time (1.51x), 2 workers 1.26x faster; into a folder, 1.48x core, 35 files;
+``granrs sweep --out`` of 10^5 points 84.7 s for 123.1 s of core time
+(1.38x core time / 2 cores), 35 files, peak RSS 397 MB; killed with 16 of
+32 chunks written and run again: 0 points lost, 0 twice; dask LocalCluster,
+10^4 points: 1 worker 12.09 s, 2 workers 11.59 s (1.04x).
 """
 
 from __future__ import annotations
@@ -43,6 +68,8 @@ import json
 import os
 import resource
 import shutil
+import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -95,6 +122,169 @@ def _wait_until_idle(limit: float, busy: float = 0.1) -> float | None:
     return seen
 
 
+#: The scene of ``--scale``: a 20-granule dimer on a wall, splitting at dt = 0.01.
+WALL_DIMER = {
+    "t_end": 20.0,
+    "boundary": {"kind": "wall"},
+    "chains": [{"kind": "dimer", "granules": 20, "mass_ratio": 0.5, "velocity": 1.0}],
+    "solver": {"method": "splitting", "dt": 0.01},
+}
+
+
+def _grid(points: int) -> dict[str, list[float]]:
+    """``points`` points (rounded to a multiple of 100): mass ratio x velocity."""
+    ratios = max(1, points // 100)
+    return {
+        "chains.0.mass_ratio": np.linspace(0.1, 1.0, ratios).tolist(),
+        "chains.0.velocity": np.linspace(0.5, 1.5, 100 if points >= 100 else 1).tolist(),
+    }
+
+
+def _files(root: Path) -> int:
+    return sum(1 for p in root.rglob("*") if p.is_file())
+
+
+def _core_seconds(table) -> float:  # type: ignore[no-untyped-def]
+    return float(table["wall_seconds"].sum())
+
+
+def _cli(scene_path: Path, grid: dict[str, list[float]], out: Path, extra: list[str]) -> subprocess.Popen:  # type: ignore[type-arg]
+    sets = []
+    for key, values in grid.items():
+        sets += ["--set", f"{key}={values[0]}:{values[-1]}:{len(values)}"]
+    return subprocess.Popen(
+        [sys.executable, "-m", "granrs", "sweep", str(scene_path), *sets, "--out", str(out), "-q", *extra],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def scale(args: argparse.Namespace) -> int:
+    import polars as pl
+
+    scene = granrs.Scene.from_dict(WALL_DIMER)
+    cores = args.cores or os.cpu_count() or 1
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"scale: {cores} cores, load average {load:.2f} at start")
+    report: dict[str, object] = {"cores": cores, "load_average_start": load}
+    scratch = Path(tempfile.mkdtemp(prefix="granrs-scale-"))
+    try:
+        grid = _grid(args.scale_points)
+        n = len(grid["chains.0.mass_ratio"]) * len(grid["chains.0.velocity"])
+        timed = {}
+        for name, kwargs in (
+            ("memory_1", {"workers": 1}),
+            ("memory_2", {"workers": 2}),
+            ("folder_1", {"workers": 1, "out": scratch / "folder"}),
+        ):
+            if args.wait_idle > 0:
+                _wait_until_idle(args.wait_idle)
+            t = time.perf_counter()
+            table = granrs.sweep(scene, grid, **kwargs)
+            timed[name] = (time.perf_counter() - t, _core_seconds(table))
+            assert table["error"].null_count() == n, table["error"].drop_nulls()[:3]
+        files = _files(scratch / "folder")
+        m1, m2, f1 = timed["memory_1"], timed["memory_2"], timed["folder_1"]
+        report.update(
+            points=n,
+            memory_1_seconds=m1[0],
+            memory_1_core_seconds=m1[1],
+            memory_1_over_core=m1[0] / m1[1],
+            memory_2_seconds=m2[0],
+            speedup_1_to_2=m1[0] / m2[0],
+            folder_1_seconds=f1[0],
+            folder_1_over_core=f1[0] / f1[1],
+            folder_files=files,
+        )
+        print(
+            f"{n} points in memory, 1 worker: {m1[0]:.2f} s for {m1[1]:.2f} s of core time "
+            f"({m1[0] / m1[1]:.2f}x; {1e3 * m1[1] / n:.3f} ms a point in the core)"
+        )
+        print(f"{n} points in memory, 2 workers: {m2[0]:.2f} s: {m1[0] / m2[0]:.2f}x faster than 1")
+        print(
+            f"{n} points into a folder (summaries only), 1 worker: {f1[0]:.2f} s ({f1[0] / f1[1]:.2f}x core), {files} files"
+        )
+
+        if not args.skip_cli:
+            scene_path = scratch / "scene.toml"
+            scene.write_toml(scene_path)
+            grid = _grid(args.cli_points)
+            n = len(grid["chains.0.mass_ratio"]) * len(grid["chains.0.velocity"])
+            out = scratch / "cli"
+            if args.wait_idle > 0:
+                _wait_until_idle(args.wait_idle)
+            t = time.perf_counter()
+            proc = _cli(scene_path, grid, out, [])
+            _, err = proc.communicate()
+            wall = time.perf_counter() - t
+            rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+            assert proc.returncode == 0, err
+            table = pl.read_parquet(out / "summary.parquet")
+            core = _core_seconds(table)
+            files = _files(out)
+            report.update(
+                cli_points=n,
+                cli_seconds=wall,
+                cli_core_seconds=core,
+                cli_over_core_per_core=wall / (core / cores),
+                cli_files=files,
+                cli_peak_rss_mb=rss,
+            )
+            print(
+                f"granrs sweep --out, {n} points: {wall:.1f} s for {core:.1f} s of core time: "
+                f"{wall / (core / cores):.2f}x (core time / {cores} cores); {files} files; peak RSS {rss:.0f} MB"
+            )
+            killed = scratch / "killed"
+            proc = _cli(scene_path, grid, killed, [])
+            chunks = int(json.loads((out / "sweep.json").read_text())["chunk_size"])
+            half = (n // chunks) // 2
+            while proc.poll() is None and len(list((killed / "summary").glob("chunk-*.parquet"))) < half:
+                time.sleep(0.05)
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+            before = len(list((killed / "summary").glob("chunk-*.parquet")))
+            proc = _cli(scene_path, grid, killed, [])
+            _, err = proc.communicate()
+            assert proc.returncode == 0, err
+            points = granrs.load(killed).table["point"]
+            lost = n - points.n_unique()
+            twice = points.len() - points.n_unique()
+            report.update(killed_chunks_before=before, killed_lost=lost, killed_twice=twice)
+            print(f"killed with {before} chunks written, run again: {lost} points lost, {twice} twice")
+
+        if not args.skip_dask:
+            from distributed import Client, LocalCluster
+
+            grid = _grid(args.dask_points)
+            n = len(grid["chains.0.mass_ratio"]) * len(grid["chains.0.velocity"])
+            walls = {}
+            for workers in (1, 2):
+                with (
+                    LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+                    ) as cluster,
+                    Client(cluster) as client,
+                ):
+                    client.run(lambda: None)
+                    if args.wait_idle > 0:
+                        _wait_until_idle(args.wait_idle)
+                    t = time.perf_counter()
+                    table = granrs.sweep(scene, grid, client=client)
+                    walls[workers] = time.perf_counter() - t
+                    assert table["error"].null_count() == n
+            report.update(dask_points=n, dask_1_seconds=walls[1], dask_2_seconds=walls[2])
+            print(
+                f"dask LocalCluster, {n} points: 1 worker {walls[1]:.2f} s, 2 workers {walls[2]:.2f} s: "
+                f"{walls[1] / walls[2]:.2f}x"
+            )
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scene", default="reference", help="built-in scene name or TOML file (default: reference)")
@@ -114,7 +304,15 @@ def main(argv: list[str] | None = None) -> int:
         help="before each timing, wait up to S seconds for the machine to be idle (shared machines)",
     )
     parser.add_argument("--json", metavar="PATH", help="also write the numbers as JSON")
+    parser.add_argument("--scale", action="store_true", help="measure sweeps at scale instead (see the doc)")
+    parser.add_argument("--scale-points", type=int, default=4000)
+    parser.add_argument("--cli-points", type=int, default=100_000)
+    parser.add_argument("--dask-points", type=int, default=10_000)
+    parser.add_argument("--skip-cli", action="store_true")
+    parser.add_argument("--skip-dask", action="store_true")
     args = parser.parse_args(argv)
+    if args.scale:
+        return scale(args)
 
     scene = granrs.Scene.builtin(args.scene) if not Path(args.scene).exists() else granrs.Scene.from_toml(args.scene)
     values = np.linspace(args.start, args.stop, args.points)

@@ -4,7 +4,7 @@ membrane, plate - and where its energy goes.
     python examples/boundaries.py [--out DIR] [--eps 0.5]
                                    (default DIR: results/boundaries)
 
-The chain is the reference scene's (20 granules, heavy first, eps = 0.5,
+The chain is the built-in ``paper`` scene's (20 granules, heavy first, eps = 0.5,
 m_H = 1, k = k_b = 1, V0 = 1, t_end = 150, dt = 0.01), striking the centre
 of each boundary:
 
@@ -28,7 +28,7 @@ of each boundary:
 Mode counts are converged: string 1024 -> 4096 modes changes the transmitted
 fraction by 0.3%, plate 128 -> 256 by < 0.01%, membrane 128 -> 256 by 0.3%.
 
-Writes: sweep/ (each boundary's tables and summary.parquet),
+Writes: sweep/ (each boundary's energy table and summary.parquet),
 partition.parquet (one row per boundary), numbers.json and boundaries.png.
 About 5 s on 2 cores.
 """
@@ -53,6 +53,8 @@ from granrs.sweep import sweep_tables
 
 NAME = "boundaries"
 PATCH = 2.0
+#: A fraction of E_in below this is less than a pixel high in the bar chart.
+VISIBLE_FRACTION = 2e-3
 BOUNDARIES: dict[str, dict[str, Any]] = {
     "wall": {"kind": "wall"},
     "free": {"kind": "free"},
@@ -100,7 +102,8 @@ SHOWN = (
 
 
 def base_scene(eps: float) -> granrs.Scene:
-    data = granrs.Scene.reference().to_dict(defaults=False)
+    # the paper's discretisation, whatever the reference scene's preset becomes
+    data = granrs.Scene.builtin("paper").to_dict(defaults=False)
     data["name"] = NAME
     data["chains"][0]["mass_ratio"] = eps
     # the centre of whichever boundary; the boundary contact's stiffness is
@@ -135,12 +138,19 @@ def _figure(partition: pl.DataFrame, energy: pl.DataFrame, eps: float, path: Pat
     labels = partition["label"].to_list()
     x = np.arange(len(labels))
     bottom = np.zeros(len(labels))
+    hidden = []
     for column, name, color in (
         ("transmitted_fraction", "transmitted (boundary)", "C0"),
         ("reflected_fraction", "reflected (chain)", "C1"),
         ("interface_fraction", "interface potential", "C2"),
     ):
         values = partition[column].fill_null(0.0).to_numpy()
+        largest = float(np.abs(values).max(initial=0.0))
+        if largest < VISIBLE_FRACTION:
+            # thinner than a line at this scale: said in words, not as a
+            # legend entry of a bar nobody can see
+            hidden.append(f"{name}, {'0' if largest == 0 else f'at most {largest:.1e}'} on every boundary")
+            continue
         ax1.bar(x, values, bottom=bottom, color=color, label=name, width=0.6)
         bottom += values
     # the transmitted fraction of each boundary, above its bar
@@ -151,7 +161,13 @@ def _figure(partition: pl.DataFrame, energy: pl.DataFrame, eps: float, path: Pat
     ax1.set_ylabel("fraction of $E_{in}$ at $t_{end}$")
     ax1.set_title(f"energy partition (transmitted fraction above each bar)\n20-granule dimer, eps = {eps:g}")
     # below the bars, so that it hides none of them
-    ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, frameon=False)
+    ax1.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.07),
+        ncol=2,
+        frameon=False,
+        title=f"not drawn: {'; '.join(hidden)}" if hidden else None,
+    )
 
     # wall and free end have no boundary energy: one line at 0 stands for
     # both; in the chain panel the free end's constant 1 is drawn dotted so
@@ -195,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         {"boundary": [BOUNDARIES[k] for k in labels]},
         out=out / "sweep",
         progress=sys.stderr.isatty(),
+        tables=["energy"],
     )
     table = table.with_columns(pl.Series("label", [labels[i] for i in table["point"]]))
     failed = table.filter(pl.col("error").is_not_null())

@@ -21,7 +21,7 @@ omega_c = sqrt(k_f / rho) reaches the frequency of the impact,
 omega_i = pi / t_c (t_c: the core's estimate of the Hertz contact time of
 the first impact), i.e. from k_f* = rho omega_i^2 on; the figure marks it.
 
-Writes: sweep/ (each point's tables and summary.parquet), residual.parquet
+Writes: sweep/ (summary.parquet, the sweep table), residual.parquet
 (eps, k_f, residual fraction, local log-log slope), numbers.json and
 foundation_sweep.png. About 15 s on 2 cores.
 """

@@ -23,7 +23,7 @@ mass ratio eps, next to the dimer's own resonances and anti-resonances.
    of 0.001 (+-0.012) and located by a parabola through the five points
    around the fine extremum.
 
-Writes: membrane/ (the sweep: each point's tables, summary.parquet),
+Writes: membrane/ (the sweep: summary.parquet),
 chain/ (the chain sweeps: summary.parquet with the amplitude profile A_j as
 a list column, coarse/ and fine_<k>/ point folders), extrema.parquet,
 numbers.json and mass_ratio_sweep.png. About 30 s on 2 cores.

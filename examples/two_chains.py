@@ -4,7 +4,7 @@ points.
 
     python examples/two_chains.py [--out DIR]      (default results/two_chains)
 
-Base scene: the built-in reference scene (a 20-granule dimer, eps = 0.5,
+Base scene: the built-in ``paper`` scene (a 20-granule dimer, eps = 0.5,
 V0 = 1, at the centre of the 200 x 200 membrane, c = 1, 128 x 128 mode
 counts, t_end = 150) plus a second, identical dimer at rest at
 (100 + d, 100). A granrs.sweep over ``chains.1.at`` (d = 10 ... 90) and
@@ -46,7 +46,8 @@ TRACE_DISTANCES = (20.0, 50.0, 80.0)
 
 
 def base_scene() -> granrs.Scene:
-    data = granrs.Scene.reference().to_dict()
+    # the paper's discretisation, whatever the reference scene's preset becomes
+    data = granrs.Scene.builtin("paper").to_dict()
     data["name"] = NAME
     receiver = copy.deepcopy(data["chains"][0])
     receiver["velocity"] = 0.0
@@ -54,13 +55,6 @@ def base_scene() -> granrs.Scene:
     data["chains"].append(receiver)
     data["output"]["granules"] = False
     return granrs.Scene.from_dict(data)
-
-
-def load_point(point_dir: Path) -> granrs.Result:
-    """A Result back from a sweep point's folder (tables, summary, scene)."""
-    tables = {p.stem: pl.read_parquet(p) for p in point_dir.glob("*.parquet")}
-    stats = json.loads((point_dir / "summary.json").read_text(encoding="utf-8"))
-    return granrs.Result(tables, stats, granrs.Scene.from_toml(point_dir / "scene.toml"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         {"boundary.foundation": list(FOUNDATIONS), "chains.1.at": [[100.0 + d, 100.0] for d in DISTANCES]},
         out=out / "sweep",
         progress=True,
+        tables=True,
     )
     failed = table.filter(pl.col("error").is_not_null())
     if failed.height:
@@ -85,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
     arrivals, received, traces = [], [], {}
+    points = granrs.load(out / "sweep")
     for row in table.iter_rows(named=True):
-        res = load_point(out / "sweep" / "points" / str(row["point"]))
+        res = points[row["point"]]
         kf = row["boundary.foundation"]
         arr = chains.arrival_times(res, threshold=THRESHOLD).filter(pl.col("chain") == 1)
         rec = chains.energy_received(res)
@@ -150,18 +146,37 @@ def main(argv: list[str] | None = None) -> int:
         ax.legend(loc="upper left")
 
         ax = axes[0, 1]
+        # every value as it is, down to the k_f = 0 receivers' ~1e-14; a value
+        # a log axis cannot show (<= 0) is drawn at the floor and said so
+        positive = [
+            v
+            for column in ("max_fraction", "final_fraction")
+            for v in received_df[column].to_list()
+            if v is not None and v > 0
+        ]
+        floor = 10.0 ** np.floor(np.log10(min(positive))) / 3.0 if positive else 1e-16
+        clipped = 0
         for kf in FOUNDATIONS:
             r = received_df.filter(pl.col("foundation") == kf)
             col, mk, lab = styles[kf]
-            ax.semilogy(r["distance"], r["max_fraction"], mk + "-", color=col, label=f"max, {lab}")
-            ax.semilogy(
-                r["distance"],
-                np.maximum(r["final_fraction"].to_numpy(), 1e-12),
-                mk + ":",
-                color=col,
-                mfc="none",
-                label=f"at t_end, {lab}",
-            )
+            for column, line, fill, what in (
+                ("max_fraction", "-", None, "max"),
+                ("final_fraction", ":", "none", "at t_end"),
+            ):
+                values = r[column].fill_null(0.0).to_numpy()
+                clipped += int((values <= 0).sum())
+                ax.semilogy(
+                    r["distance"],
+                    np.where(values > 0, values, floor),
+                    mk + line,
+                    color=col,
+                    mfc=fill,
+                    label=f"{what}, {lab}",
+                )
+        ax.set_ylim(bottom=floor / 2)
+        if clipped:
+            ax.axhline(floor, color="0.5", lw=0.6, ls="--")
+            ax.text(0.02, 0.02, f"{clipped} values <= 0 drawn at {floor:.0e}", transform=ax.transAxes, fontsize=9)
         ax.set_xlabel("distance d between contact points (scaled)")
         ax.set_ylabel("energy of the unexcited chain / $E_{in}$")
         ax.set_title("energy received (t_end = 150)")

@@ -153,8 +153,26 @@ def test_sweep_writes_one_row_per_point(small_toml: Path, tmp_path: Path) -> Non
     assert table.height == 3
     assert table["chains.0.mass_ratio"].to_list() == pytest.approx([0.3, 0.5, 0.7])
     assert table["error"].null_count() == 3
-    for i in range(3):
-        assert (out / "points" / str(i) / "summary.json").is_file()
+    assert granrs.load(out).finished == [0, 1, 2]
+    assert not (out / "tables").exists()
+    # --tables keeps them, as one dataset a table
+    out = tmp_path / "tables"
+    args = ["--set", "chains.0.mass_ratio=0.3,0.5", "--out", str(out), "--tables", "energy", "-q"]
+    assert granrs_cli("sweep", str(small_toml), *args).returncode == 0
+    assert granrs.load(out).tables("energy")["point"].unique().sort().to_list() == [0, 1]
+
+
+def test_sweep_over_the_boundary_kind_drops_what_a_kind_does_not_take(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    proc = granrs_cli(
+        "sweep", "reference", "--set", "boundary.kind=membrane,wall", "--set", "t_end=2", "--out", str(out)
+    )
+    assert proc.returncode == 0, proc.stderr
+    notes = [line for line in proc.stdout.splitlines() if line.startswith("note: boundary.kind=wall does not take")]
+    assert len(notes) == 1 and "boundary.size" in notes[0] and "chains.0.at" in notes[0]
+    table = pl.read_parquet(out / "summary.parquet")
+    assert table["status"].to_list() == ["ok", "ok"]
+    assert table["dropped"][0] is None and "chains.0.at" in table["dropped"][1]
 
 
 def test_a_value_refused_at_every_point_refuses_the_sweep_up_front(small_toml: Path, tmp_path: Path) -> None:
@@ -261,7 +279,7 @@ def test_usage_errors_exit_64() -> None:
 def test_every_subcommand_and_argument_has_help() -> None:
     parser = cli.build_parser()
     [sub] = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    assert set(sub.choices) == {"run", "sweep", "scenes", "show", "info"}
+    assert set(sub.choices) == {"run", "sweep", "scenes", "show", "info", "plot"}
     for name, command in sub.choices.items():
         assert command.description, name
         for action in command._actions:

@@ -1,6 +1,6 @@
 """Sweeps on a dask cluster: the same table as the local run.
 
-A LocalCluster of 2 worker processes (one thread each) runs the points of a
+A LocalCluster of 2 worker processes (one thread each) runs the chunks of a
 small grid - a 10-granule dimer on a wall and on an 8 x 8-mode membrane,
 three mass ratios and one refused point - through ``granrs.sweep(...,
 client=client)``. Skipped when dask.distributed is not installed.
@@ -8,7 +8,6 @@ client=client)``. Skipped when dask.distributed is not installed.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +52,7 @@ def comparable(table: pl.DataFrame) -> pl.DataFrame:
 
 def test_dask_sweep_gives_the_local_table(client, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     local = granrs.sweep(small_scene(), GRID)
-    remote = granrs.sweep(small_scene(), GRID, client=client, out=tmp_path / "dask")
+    remote = granrs.sweep(small_scene(), GRID, client=client, out=tmp_path / "dask", tables=True)
     assert remote.height == local.height == 8
     assert_frame_equal(comparable(remote), comparable(local))
     # the refused points are rows with the same message, the others ran
@@ -62,18 +61,21 @@ def test_dask_sweep_gives_the_local_table(client, tmp_path: Path) -> None:  # ty
     assert all(e.startswith("refused") and "mass_ratio" in e for e in errors if e is not None)
     assert remote["status"].to_list() == ["ok", "ok", "ok", "refused"] * 2
 
-    # the workers wrote each point's tables; summary.parquet is the table
-    on_disk = pl.read_parquet(tmp_path / "dask" / "summary.parquet")
+    # the workers wrote each chunk's tables; summary.parquet is the table
+    out = tmp_path / "dask"
+    on_disk = pl.read_parquet(out / "summary.parquet")
     assert_frame_equal(comparable(on_disk), comparable(remote))
-    for point in remote.filter(pl.col("error").is_null())["point"]:
-        folder = tmp_path / "dask" / "points" / str(point)
-        assert (folder / "energy.parquet").is_file() and (folder / "interface.parquet").is_file()
-        assert json.loads((folder / "summary.json").read_text())["e_in"] > 0
+    res = granrs.load(out)
+    for table in ("energy", "interface"):
+        ran = res.tables(table)["point"].unique().sort().to_list()
+        assert ran == remote.filter(pl.col("error").is_null())["point"].to_list()
+    assert res[4].summary["e_in"] > 0
 
-    # a re-run on the cluster skips every finished point
-    stamps = {p: (tmp_path / "dask" / "points" / str(p) / "summary.json").stat().st_mtime_ns for p in range(3)}
-    again = granrs.sweep(small_scene(), GRID, client=client, out=tmp_path / "dask")
-    assert {p: (tmp_path / "dask" / "points" / str(p) / "summary.json").stat().st_mtime_ns for p in range(3)} == stamps
+    # a re-run on the cluster skips every finished chunk
+    parts = sorted((out / "summary").glob("chunk-*.parquet"))
+    stamps = {p: p.stat().st_mtime_ns for p in parts}
+    again = granrs.sweep(small_scene(), GRID, client=client, out=out, tables=True)
+    assert {p: p.stat().st_mtime_ns for p in parts} == stamps
     assert_frame_equal(comparable(again), comparable(remote))
 
 

@@ -451,7 +451,7 @@ def test_a_sweep_folder_loads_as_one_object(tmp_path: Path) -> None:
     out = tmp_path / "sw"
     scene = chain_scene()
     scene["t_end"] = 20.0
-    table = granrs.sweep(scene, {"chains.0.mass_ratio": [0.3, 0.6, -1.0]}, out=out)
+    table = granrs.sweep(scene, {"chains.0.mass_ratio": [0.3, 0.6, -1.0]}, out=out, tables=True)
     res = granrs.load(out)
     assert isinstance(res, SweepResult)
     assert res.keys == ["chains.0.mass_ratio"] and len(res) == 3
@@ -470,6 +470,6 @@ def test_a_sweep_folder_loads_as_one_object(tmp_path: Path) -> None:
     assert energy["point"].unique().sort().to_list() == [0, 1]
     with pytest.raises(ValueError, match="sweep folder"):
         granrs.Result.read(out)
-    # a killed sweep's summary.parquet may lag its points: they are read too
+    # a killed sweep has no summary.parquet yet: its finished chunks are read
     (out / "summary.parquet").unlink()
     assert granrs.load(out).table.filter(pl.col("error").is_null())["point"].to_list() == [0, 1]

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import polars as pl
 import pyarrow.parquet as pq
 import pytest
 
@@ -138,33 +139,33 @@ def test_a_run_killed_in_a_fresh_folder_leaves_no_folder_and_resumes(tmp_path: P
     assert nothing.returncode == 64 and "no interrupted run" in nothing.stderr
 
 
-def test_a_sweep_killed_half_way_keeps_every_finished_point(tmp_path: Path) -> None:
+def test_a_sweep_killed_half_way_keeps_every_finished_chunk(tmp_path: Path) -> None:
     scene = write_scene(tmp_path / "s.toml", t_end=400.0)
     out = tmp_path / "sweep"
     args = ["sweep", str(scene), "--set", "chains.0.mass_ratio=0.2:0.9:6", "--out", str(out), "--workers", "1", "-q"]
 
     def finished() -> list[Path]:
-        points = out / "points"
-        return [p for p in points.iterdir() if not p.name.startswith(".")] if points.is_dir() else []
+        parts = out / "summary"
+        return [p for p in parts.iterdir() if not p.name.startswith(".")] if parts.is_dir() else []
 
     proc = start(*args)
     assert kill_when(proc, lambda: len(finished()) >= 2), "the sweep ended before it could be killed"
-    # every visible point folder is a complete point
+    # every visible part is a complete chunk
     kept = {}
-    for point in finished():
-        assert_one_complete_run(point)
-        assert json.loads((point / "point.json").read_text())["values"]
-        kept[point.name] = snapshot(point)
+    for part in finished():
+        assert pl.read_parquet(part)["status"].to_list() == ["ok"]
+        kept[part.name] = part.read_bytes()
     assert 2 <= len(kept) < 6
 
     proc = subprocess.run([sys.executable, "-m", "granrs", *args], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    for name, files in kept.items():
-        assert snapshot(out / "points" / name) == files  # not run again
-    assert sorted(p.name for p in finished()) == [str(i) for i in range(6)]
-    assert [p.name for p in (out / "points").iterdir() if p.name.startswith(".")] == []
+    for name, data in kept.items():
+        assert (out / "summary" / name).read_bytes() == data  # not run again
+    assert len(finished()) == 6
+    assert [p.name for p in (out / "summary").iterdir() if p.name.startswith(".")] == []
     table = granrs.load(out).table
-    assert table.height == 6 and table["error"].null_count() == 6
+    # no point lost or run twice
+    assert table["point"].to_list() == list(range(6)) and table["error"].null_count() == 6
 
 
 def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_tables(tmp_path: Path) -> None:

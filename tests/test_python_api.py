@@ -312,9 +312,13 @@ def test_sweep_failed_points_are_rows_and_run_again(tmp_path: Path) -> None:
     assert errors[0] is None
     assert errors[1].startswith("failed") and "max_energy_error" in errors[1]
     assert table["status"].to_list() == ["ok", "failed"]
-    assert (out / "points" / "0" / "summary.json").is_file()
-    assert not (out / "points" / "1" / "summary.json").exists()
+    assert granrs.load(out).finished == [0]
     assert pl.read_parquet(out / "summary.parquet")["error"].to_list() == errors
+    # a chunk with a failed point is not finished: it runs again
+    parts = sorted((out / "summary").glob("chunk-*.parquet"))
+    stamps = [p.stat().st_mtime_ns for p in parts]
+    granrs.sweep(chain_scene(), {"solver.max_energy_error": [0.1, 1e-14]}, out=out)
+    assert [p.stat().st_mtime_ns == s for p, s in zip(parts, stamps)] == [True, False]
 
 
 def test_error_classes() -> None:
@@ -455,14 +459,14 @@ def test_sweep_three_points(tmp_path: Path) -> None:
     out = tmp_path / "sw"
     on_disk = pl.read_parquet(out / "summary.parquet")
     assert on_disk.height == 3 and on_disk["chains.0.mass_ratio"].to_list() == values
-    for i in range(3):
-        assert (out / "points" / str(i) / "summary.json").is_file()
-        assert (out / "points" / str(i) / "energy.parquet").is_file()
+    parts = sorted((out / "summary").glob("chunk-*.parquet"))
+    assert pl.concat([pl.read_parquet(p) for p in parts])["point"].sort().to_list() == [0, 1, 2]
+    assert not (out / "tables").exists()  # tables only when asked
 
-    # a re-run reads finished points back instead of running them again
-    stamps = [(out / "points" / str(i) / "summary.json").stat().st_mtime_ns for i in range(3)]
+    # a re-run reads finished chunks back instead of running them again
+    stamps = [p.stat().st_mtime_ns for p in parts]
     again = granrs.sweep(chain_scene(), {"chains.0.mass_ratio": values}, out=out)
-    assert [(out / "points" / str(i) / "summary.json").stat().st_mtime_ns for i in range(3)] == stamps
+    assert [p.stat().st_mtime_ns for p in parts] == stamps
     assert again["reflected_fraction"].to_list() == pytest.approx(table["reflected_fraction"].to_list())
     assert again["chains.0.mass_ratio"].to_list() == values
 
@@ -470,10 +474,12 @@ def test_sweep_three_points(tmp_path: Path) -> None:
 def test_sweep_rerun_runs_again_when_the_values_change(tmp_path: Path) -> None:
     out = tmp_path / "sw"
     granrs.sweep(chain_scene(), {"chains.0.mass_ratio": [0.3]}, out=out)
-    stamp = (out / "points" / "0" / "summary.json").stat().st_mtime_ns
+    part = out / "summary" / "chunk-000000.parquet"
+    stamp = part.stat().st_mtime_ns
     table = granrs.sweep(chain_scene(), {"chains.0.mass_ratio": [0.6]}, out=out)
-    assert (out / "points" / "0" / "summary.json").stat().st_mtime_ns != stamp
+    assert part.stat().st_mtime_ns != stamp
     assert table["chains.0.mass_ratio"].to_list() == [0.6]
+    assert granrs.load(out).table["chains.0.mass_ratio"].to_list() == [0.6]
 
 
 def test_sweep_grid_and_an_invalid_point() -> None:

@@ -30,8 +30,8 @@ def load(name: str) -> ModuleType:
         ("mass_ratio_sweep", ["--quick"], ["extrema.parquet", "membrane/summary.parquet", "chain/summary.parquet"]),
         ("foundation_sweep", ["--quick"], ["residual.parquet", "sweep/summary.parquet"]),
         ("breather", ["--quick"], ["granule_energy.parquet", "spectrogram.parquet", "sweep/summary.parquet"]),
-        ("boundaries", [], ["partition.parquet", "sweep/summary.parquet"]),
         ("damped_dimer", ["--quick"], ["sweep.parquet", "e_0.8/energy.parquet"]),
+        ("transmission_map", ["--quick"], ["map.parquet", "sweep/summary.parquet"]),
     ],
 )
 def test_example_writes_its_figure_tables_and_numbers(
@@ -46,7 +46,11 @@ def test_example_writes_its_figure_tables_and_numbers(
 
 
 def test_boundaries_partitions_add_up(tmp_path: Path) -> None:
-    load("boundaries").main(["--out", str(tmp_path)])
+    # the whole example (it has no --quick variant): its figure, tables and numbers too
+    assert load("boundaries").main(["--out", str(tmp_path)]) == 0
+    assert (tmp_path / "boundaries.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert pl.read_parquet(tmp_path / "sweep" / "summary.parquet").height == 5
+    assert json.loads((tmp_path / "numbers.json").read_text())
     partition = pl.read_parquet(tmp_path / "partition.parquet")
     assert partition["label"].to_list() == ["wall", "free", "string", "membrane", "plate"]
     assert partition["error"].null_count() == 5

@@ -1,4 +1,4 @@
-"""Local sweeps: points written as they finish, progress with an ETA, the
+"""Local sweeps: chunks written as they finish, progress with an ETA, the
 Parquet dataset of all points, measured fields and the tables kept.
 
 Small scenes only (a 10-granule dimer on a wall, t_end = 20), seconds in all.
@@ -24,18 +24,20 @@ def small_scene() -> dict[str, Any]:
     return scene
 
 
-def test_each_point_is_on_disk_as_soon_as_it_finished(tmp_path: Path) -> None:
+def test_each_chunk_is_on_disk_as_soon_as_it_finished(tmp_path: Path) -> None:
     out = tmp_path / "sw"
-    seen: list[list[int]] = []
+    seen: list[list[str]] = []
 
     def measure(result: granrs.Result) -> dict[str, Any]:
-        # runs on the worker before its own point is written
-        seen.append(sorted(int(p.parent.name) for p in (out / "points").glob("*/summary.json")))
+        # runs before its own chunk is written
+        seen.append(sorted(p.name for p in (out / "summary").glob("chunk-*.parquet")))
         return {}
 
-    granrs.sweep(small_scene(), {"chains.0.mass_ratio": [0.2, 0.4, 0.6, 0.8]}, out=out, workers=1, measure=measure)
-    # one worker runs the points in order: each saw every earlier point written
-    assert seen == [[], [0], [0, 1], [0, 1, 2]]
+    values = {"chains.0.mass_ratio": [0.2, 0.4, 0.6, 0.8]}
+    granrs.sweep(small_scene(), values, out=out, workers=1, measure=measure, points_per_chunk=1)
+    # the chunks run in order: each saw every earlier chunk written
+    names = [f"chunk-{c:06d}.parquet" for c in range(4)]
+    assert seen == [names[:0], names[:1], names[:2], names[:3]]
 
 
 def test_progress_bar_with_eta(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -51,7 +53,8 @@ def test_progress_bar_with_eta(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
 def test_sweep_tables_is_the_dataset_of_all_points(tmp_path: Path) -> None:
     out = tmp_path / "sw"
-    table = granrs.sweep(small_scene(), {"chains.0.mass_ratio": [0.3, 0.6], "chains.0.velocity": [1.0, 2.0]}, out=out)
+    values = {"chains.0.mass_ratio": [0.3, 0.6], "chains.0.velocity": [1.0, 2.0]}
+    table = granrs.sweep(small_scene(), values, out=out, tables=True)
     assert json.loads((out / "sweep.json").read_text())["keys"] == ["chains.0.mass_ratio", "chains.0.velocity"]
     energy = sweep_tables(out, "energy")
     assert energy.columns[:4] == ["point", "chains.0.mass_ratio", "chains.0.velocity", "t"]
@@ -73,13 +76,13 @@ def test_measure_adds_fields_and_tables_chooses_what_is_written(tmp_path: Path) 
     values = {"chains.0.mass_ratio": [0.3, 0.6]}
     table = granrs.sweep(small_scene(), values, out=out, measure=max_force, tables=["energy"])
     assert table["max_force"].is_not_null().all()
-    assert (out / "points" / "0" / "energy.parquet").is_file()
-    assert not (out / "points" / "0" / "granules.parquet").exists()
-    assert json.loads((out / "points" / "1" / "summary.json").read_text())["max_force"] == table["max_force"][1]
+    assert sorted(p.name for p in (out / "tables").iterdir()) == ["energy"]
+    assert granrs.load(out)[1].summary["max_force"] == table["max_force"][1]
     # finished points are read back with the measured field ...
-    stamp = (out / "points" / "0" / "summary.json").stat().st_mtime_ns
+    part = next((out / "summary").glob("chunk-*.parquet"))
+    stamp = part.stat().st_mtime_ns
     again = granrs.sweep(small_scene(), values, out=out, measure=max_force, tables=["energy"])
-    assert (out / "points" / "0" / "summary.json").stat().st_mtime_ns == stamp
+    assert part.stat().st_mtime_ns == stamp
     assert again["max_force"].to_list() == table["max_force"].to_list()
 
     # ... but not for another measure, nor when the measure fails
@@ -90,11 +93,11 @@ def test_measure_adds_fields_and_tables_chooses_what_is_written(tmp_path: Path) 
     assert all(e.startswith("failed: ValueError: no such column") for e in failed["error"].to_list())
 
 
-def test_default_workers_is_one_per_core_plus_one() -> None:
+def test_default_workers_is_one_per_core() -> None:
     import os
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    assert default_workers() == cores + 1
+    assert default_workers() == cores
 
 
 def test_a_misspelt_swept_key_is_refused_before_any_point_runs(tmp_path: Path) -> None:

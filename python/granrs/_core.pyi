@@ -19,6 +19,9 @@ __all__ = [
     "simulate",
     "simulate_many",
     "start_run",
+    "sweep_check",
+    "sweep_chunk",
+    "sweep_point",
     "__version__",
 ]
 
@@ -94,6 +97,43 @@ def simulate_many(
     place. Ctrl-C raises KeyboardInterrupt. ``progress(done, total)``, when
     given, is called every 50 ms with the points finished of all, as for
     :func:`simulate`.
+    """
+
+def sweep_check(
+    given: str, normalized: str, keys: Sequence[str], values: str, threads: int | None = None
+) -> list[tuple[int, SceneError]]:
+    """Build and validate every point of a sweep's grid (in parallel, on
+    ``threads`` threads or one per core): the refused points, by index.
+
+    ``given`` is the base scene's given keys and ``normalized`` its
+    normalized form (JSON); ``values`` a JSON list of each key's values.
+    Point ``i`` is the cartesian product's ``i``-th, last key fastest.
+    """
+
+def sweep_point(given: str, normalized: str, keys: Sequence[str], values: str, index: int) -> tuple[str, list[str]]:
+    """Point ``index``'s scene (the given keys with its edits, JSON) and the
+    keys dropped there by a sweep over ``boundary.kind``; SceneError if it
+    is refused."""
+
+def sweep_chunk(
+    given: str,
+    normalized: str,
+    keys: Sequence[str],
+    values: str,
+    start: int,
+    stop: int,
+    threads: int | None = None,
+    tables: Sequence[str] | None = None,
+    progress: Callable[[int, int], object] | None = None,
+) -> tuple[Any, dict[str, list[Any]]]:
+    """Run the points at run positions ``start`` to ``stop`` of the grid
+    (``boundary.*`` keys vary slowest), GIL released, on ``threads``
+    threads (None: one per core). Returns the Arrow table of one row per
+    point (``point``, the summary fields, ``dropped`` in a sweep over
+    ``boundary.kind``, ``status``, ``error``) and {table: [Arrow table]} of
+    the tables named in ``tables`` (None: every recorded one), each led by a
+    ``point`` column. ``progress(done, total)`` is called every 50 ms with
+    the points finished; Ctrl-C raises KeyboardInterrupt.
     """
 
 def start_run(

@@ -50,6 +50,9 @@ def refined_scene(scene: Scene, summary: dict[str, Any]) -> tuple[Scene, dict[st
     if summary["method"] == "adaptive":
         tol = summary.get("tolerance") or scene.get("solver.tolerance", 1e-8)
         change: dict[str, Any] = {"solver.tolerance": max(float(tol) / 100.0, 1e-13)}
+    elif summary.get("extrapolation"):
+        # the same preset's extrapolation from half the step
+        change = {"solver.dt": summary["dt"] / 2.0, "solver.accuracy": scene.get("solver.accuracy", "balanced")}
     else:
         change = {"solver.dt": summary["dt"] / 2.0}
     return _with(scene, change), change

@@ -28,7 +28,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-import tomllib
 
 EXIT_OK = 0
 EXIT_RUN_FAILED = 1
@@ -215,6 +214,18 @@ def _print_summary(summary: dict[str, Any], out: Path, written: Sequence[str]) -
     mode_text = _fmt(modes) + (f" kept of {_fmt(considered)}" if considered not in (None, modes) else "")
     if merged:
         mode_text += f" ({_fmt(merged)} degenerate modes folded in)"
+    if summary.get("boundary_kind") == "response":
+        boundary = "contact responses (no modes)"
+    else:
+        boundary = f"modes {mode_text}"
+    method = f"method {_fmt(summary.get('method'))}, dt {_fmt(summary.get('dt'), '.6g')}"
+    if summary.get("extrapolation"):
+        method += f" and {_fmt(summary.get('dt_fine'), '.6g')}, extrapolated"
+    errors = [
+        f"{name} +- {summary[f'{name}_fraction_error']:.1e}"
+        for name in ("transmitted", "reflected", "interface")
+        if isinstance(summary.get(f"{name}_fraction_error"), float)
+    ]
     lines = [
         f"transmitted {_fmt(summary.get('transmitted_fraction'), '.4g')}   "
         f"reflected {_fmt(summary.get('reflected_fraction'), '.4g')}   "
@@ -222,8 +233,8 @@ def _print_summary(summary: dict[str, Any], out: Path, written: Sequence[str]) -
         f"(fractions of E_in = {_fmt(summary.get('e_in'))})",
         f"energy error {_fmt(summary.get('energy_error'), '.3g')} (max), "
         f"{_fmt(summary.get('energy_error_end'), '.3g')} (end); flux error {_fmt(summary.get('flux_error'), '.3g')}",
-        f"modes {mode_text}; steps {_fmt(summary.get('steps'))} "
-        f"(method {_fmt(summary.get('method'))}, dt {_fmt(summary.get('dt'))})",
+        *([f"estimated errors: {', '.join(errors)}"] if errors else []),
+        f"boundary {boundary}; steps {_fmt(summary.get('steps'))} " f"({method})",
         f"wall time {_fmt(summary.get('wall_seconds'), '.3g')} s",
         f"wrote {out}/: " + ", ".join(written),
     ]
@@ -394,6 +405,31 @@ def _table_text(rows: list[list[str]], header: list[str]) -> str:
     return "\n".join(lines)
 
 
+#: Rows of the sweep table `granrs sweep` prints (all are in summary.parquet).
+SWEEP_ROWS_SHOWN = 40
+
+
+def _sweep_tables(spec: str | None) -> list[str] | bool | None:
+    """``--tables``: none (default), ``all``, or names separated by commas."""
+    if spec is None:
+        return None
+    if spec.strip() == "all":
+        return True
+    return [name.strip() for name in spec.split(",") if name.strip()]
+
+
+def _dropped_notes(table: Any) -> list[str]:
+    """One line per boundary kind of a sweep over ``boundary.kind`` that
+    dropped keys it does not take."""
+    if "dropped" not in table.columns or "boundary.kind" not in table.columns:
+        return []
+    notes = []
+    for kind, dropped in table.select("boundary.kind", "dropped").unique(maintain_order=True).iter_rows():
+        if dropped:
+            notes.append(f"note: boundary.kind={kind} does not take {dropped}: dropped there")
+    return notes
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .progress import default_progress
     from .sweep import sweep
@@ -424,6 +460,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             workers=args.workers,
             client=client,
             strict=True,
+            tables=_sweep_tables(args.tables),
+            points_per_chunk=args.points_per_chunk,
         )
     finally:
         if client is not None:
@@ -438,7 +476,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         wanted = ["point", *params, "transmitted_fraction", "reflected_fraction", "energy_error", "error"]
         shown = [c for c in wanted if c in table.columns]
         rows = []
-        for record in table.select(shown).iter_rows():
+        for record in table.select(shown).head(SWEEP_ROWS_SHOWN).iter_rows():
             cells = [_fmt(v) for v in record]
             if record[-1] is not None:
                 # Full messages go to stderr below; the table only flags the row.
@@ -447,6 +485,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 cells[-1] = ""
             rows.append(cells)
         print(_table_text(rows, shown))
+        if table.height > SWEEP_ROWS_SHOWN:
+            print(f"... {table.height - SWEEP_ROWS_SHOWN} more rows")
+        for note in _dropped_notes(table):
+            print(note)
         print(f"wrote {Path(args.out) / 'summary.parquet'} ({table.height} points, {len(failed)} failed)")
     for point, status, error in failed:
         # the error column reads "<status>: <message>"
@@ -462,19 +504,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
-    from .scene import builtin_scenes
+    from .scene import builtin_descriptions
 
-    for name, text in sorted(builtin_scenes().items()):
-        detail = ""
-        try:
-            data = tomllib.loads(text)
-            boundary = data.get("boundary", {}).get("kind", "?")
-            chains = data.get("chains", [])
-            t_end = data.get("t_end", "?")
-            detail = f"{boundary}, {len(chains)} chain{'s' if len(chains) != 1 else ''}, t_end {_fmt(t_end)}"
-        except (tomllib.TOMLDecodeError, AttributeError):
-            pass
-        print(f"{name:<24} {detail}".rstrip())
+    descriptions = builtin_descriptions()
+    width = max(len(name) for name in descriptions)
+    for name, text in descriptions.items():
+        print(f"{name:<{width}}  {text}".rstrip())
     return EXIT_OK
 
 
@@ -497,6 +532,57 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(f"{key:<20} {_fmt(value)}")
     for name, plan in tables.items():
         print(f"table {name:<14} {_fmt(plan['rows'])} rows, {_fmt(plan['bytes'])} bytes in memory")
+    return EXIT_OK
+
+
+#: What ``granrs plot --field`` draws, and the file it writes by default.
+FIELD_FIGURES = {"snapshots": "field_snapshots.png", "movie": "field.gif"}
+
+#: Frames of ``granrs plot --field movie`` unless --frames says otherwise.
+MOVIE_FRAMES = 60
+
+
+def _parse_times(text: str) -> list[float]:
+    try:
+        return [float(part) for part in text.split(",") if part.strip()]
+    except ValueError as err:
+        raise _Usage(f"--times {text}: expected numbers separated by commas, e.g. 20,40,80") from err
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from . import plots
+    from .result import Result
+
+    try:
+        result = Result.read(args.result)
+    except (OSError, ValueError) as err:
+        raise _Usage(f"{args.result}: {err}") from err
+    if args.field is None:
+        if any(v is not None for v in (args.times, args.window, args.limit)) or args.frames != MOVIE_FRAMES:
+            raise _Usage("--times, --window, --limit and --frames go with --field")
+        out = Path(args.out) if args.out is not None else Path(args.result)
+        written = plots.write_figures(result, out)
+        if not written:
+            raise _Usage(f"{args.result}: no energy or granules table to plot")
+    else:
+        if result.field is None:
+            raise _Usage(
+                f"{args.result}: the run recorded no field; run it again with --set output.field=true "
+                "(and output.field_every, output.field_grid to choose the snapshots)"
+            )
+        out = Path(args.out) if args.out is not None else Path(args.result) / FIELD_FIGURES[args.field]
+        try:
+            if args.field == "snapshots":
+                times = None if args.times is None else _parse_times(args.times)
+                written = [plots.field_snapshots(result, out, times, window=args.window, limit=args.limit)]
+            else:
+                if args.times is not None:
+                    raise _Usage("--times goes with --field snapshots; a movie spreads --frames over the run")
+                written = [plots.field_movie(result, out, window=args.window, limit=args.limit, frames=args.frames)]
+        except ValueError as err:
+            raise _Usage(str(err)) from err
+    if not args.quiet:
+        print("wrote " + ", ".join(str(p) for p in written))
     return EXIT_OK
 
 
@@ -557,10 +643,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw = command(
         "sweep",
         "parameter sweep over a grid of scene keys",
-        "Run every point of the grid over the --set keys (the cartesian product), in parallel. Each point is "
-        "written to DIR/points/<index>/ as it finishes, and DIR/summary.parquet holds one row per point. "
-        "Keys and values are checked before any point runs. Run again with the same arguments to finish "
-        "an interrupted sweep: finished points are kept.",
+        "Run every point of the grid over the --set keys (the cartesian product), in parallel, in chunks of "
+        "points. Each chunk is written as it finishes: its rows to DIR/summary/chunk-<c>.parquet and, with "
+        "--tables, its points' tables to DIR/tables/<table>/chunk-<c>.parquet; DIR/summary.parquet holds one "
+        "row per point at the end. Keys and values are checked before any point runs; sweeping boundary.kind "
+        "drops, at each point, the keys its kind does not take. Run again with the same arguments to finish "
+        "an interrupted sweep: finished chunks are kept.",
     )
     sw.add_argument("scene", metavar="SCENE", help="base scene file (.toml, .json) or built-in name")
     sw.add_argument(
@@ -573,7 +661,18 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--out", default="out", metavar="DIR", help="sweep folder (default: out); reopened if it holds this sweep"
     )
-    sw.add_argument("--workers", type=int, metavar="N", help="points run at once (default: one per core, plus one)")
+    sw.add_argument("--workers", type=int, metavar="N", help="points run at once (default: one per core)")
+    sw.add_argument(
+        "--tables",
+        metavar="NAMES",
+        help="tables kept for every point, e.g. energy,interface, or all (default: none, the summary only)",
+    )
+    sw.add_argument(
+        "--points-per-chunk",
+        type=int,
+        metavar="N",
+        help="points a chunk (default: the grid in at most 32 chunks; 4 per worker thread on a cluster)",
+    )
     sw.add_argument(
         "--scheduler",
         metavar="ADDRESS",
@@ -582,7 +681,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("-q", "--quiet", action="store_true", help="print only failures, no progress bar")
     sw.set_defaults(handler=_cmd_sweep)
 
-    scenes = command("scenes", "list the built-in scenes", "List the built-in scenes: name, boundary, chains, t_end.")
+    scenes = command(
+        "scenes",
+        "list the built-in scenes",
+        "List the built-in scenes, each with what it is in one line; granrs show NAME prints one.",
+    )
     scenes.set_defaults(handler=_cmd_scenes)
 
     show = command(
@@ -604,6 +707,46 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_set(info)
     info.set_defaults(handler=_cmd_info)
+
+    plot = command(
+        "plot",
+        "figures of a result folder: energy and space-time, or the boundary field",
+        "Draw figures of a result folder written by granrs run. Without --field: energy.png and "
+        "spacetime.png again (e.g. after --no-plots). With --field: the boundary's deflection, recorded "
+        "with output.field = true - 'snapshots' a grid of panels on one colour scale (a string: "
+        "profiles), 'movie' an animated GIF.",
+    )
+    plot.add_argument("result", metavar="RESULT_DIR", help="a result folder (granrs run --out)")
+    plot.add_argument("--field", choices=sorted(FIELD_FIGURES), help="draw the boundary field")
+    plot.add_argument(
+        "--out",
+        metavar="FILE",
+        help="file to write (default: RESULT_DIR/field_snapshots.png or RESULT_DIR/field.gif); "
+        "without --field, the folder for energy.png and spacetime.png (default: RESULT_DIR)",
+    )
+    plot.add_argument(
+        "--times",
+        metavar="T1,T2,...",
+        help="snapshot times to show (the nearest recorded; default: six spread over the run)",
+    )
+    plot.add_argument(
+        "--window", type=float, metavar="R", help="show only the square of half-width R around the first contact"
+    )
+    plot.add_argument(
+        "--limit",
+        type=float,
+        metavar="W",
+        help="colour scale from -W to W (default: the largest |w| shown; beyond W the colours saturate)",
+    )
+    plot.add_argument(
+        "--frames",
+        type=int,
+        default=MOVIE_FRAMES,
+        metavar="N",
+        help=f"frames of the movie: N recorded snapshots spread over the run (default {MOVIE_FRAMES})",
+    )
+    plot.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    plot.set_defaults(handler=_cmd_plot)
     return parser
 
 

@@ -138,6 +138,8 @@ class SweepProgress:
         self.refused = refused
         self.done = skipped + refused
         self.failed = refused
+        #: points of the chunk running now finished so far (not yet in done)
+        self.running = 0
         self.start = time.monotonic()
 
     @property
@@ -145,16 +147,28 @@ class SweepProgress:
         return self.line.enabled
 
     def update(self, failed: bool = False) -> None:
-        self.done += 1
-        self.failed += int(failed)
+        self.advance(1, int(failed))
+
+    def advance(self, count: int, failed: int = 0) -> None:
+        """``count`` more points finished, ``failed`` of them failed."""
+        self.done += count
+        self.failed += failed
+        self.running = 0
+        self.draw()
+
+    def chunk(self, done: int, total: int = 0) -> None:
+        """``done`` points of the running chunk finished: the core's
+        ``progress(done, total)``."""
+        self.running = done
         self.draw()
 
     def text(self) -> str:
-        ran = self.done - self.skipped - self.refused
-        todo = self.total - self.done
+        done = min(self.total, self.done + self.running)
+        ran = done - self.skipped - self.refused
+        todo = self.total - done
         elapsed = time.monotonic() - self.start
         eta = elapsed * todo / ran if ran > 0 else math.nan
-        frac = self.done / self.total
+        frac = done / self.total
         bar = "#" * int(round(30 * frac))
         extra = []
         if self.skipped:
@@ -163,14 +177,14 @@ class SweepProgress:
             extra.append(f"{self.failed} failed")
         note = f" ({', '.join(extra)})" if extra else ""
         return (
-            f"granrs sweep [{bar:<30}] {self.done}/{self.total} points{note}  "
+            f"granrs sweep [{bar:<30}] {done}/{self.total} points{note}  "
             f"elapsed {clock(elapsed)}  ETA {clock(eta if todo else 0.0)}"
         )
 
     def draw(self, force: bool = False) -> None:
         if not self.enabled:
             return
-        self.line.show(self.text(), (10 * self.done) // self.total, force)
+        self.line.show(self.text(), (10 * min(self.total, self.done + self.running)) // self.total, force)
 
     def close(self) -> None:
         self.line.close()

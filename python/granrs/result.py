@@ -261,6 +261,17 @@ class Result:
         return cls._on_disk(folder.target, folder.tables, summary, scene)
 
     @classmethod
+    def from_summary(
+        cls, tables: Mapping[str, object], summary: Mapping[str, Any], scene: Scene | None, path: Path | None = None
+    ) -> Result:
+        """A result whose summary is known (a sweep point read back): its
+        stats are its summary."""
+        result = cls(tables, summary, scene)
+        result._summary = dict(summary)
+        result._path = path
+        return result
+
+    @classmethod
     def _on_disk(cls, root: Path, names: Sequence[str], summary: dict[str, Any], scene: Scene | None) -> Result:
         """A result whose tables ``names`` are ``root/<name>.parquet``, read
         when first asked for; its stats are its summary."""
@@ -271,12 +282,130 @@ class Result:
         result._path = root
         return result
 
+    # -- display ------------------------------------------------------------
+
+    def _table_shapes(self) -> list[tuple[str, int | None, int | None]]:
+        """``(name, rows, columns)`` of each recorded table, in the order of
+        :attr:`tables`; a table still on disk is not read for it (its Parquet
+        footer holds the shape), None where the file cannot be read."""
+        names = [n for n in TABLE_NAMES if self._raw.get(n) is not None]
+        names += [n for n, raw in self._raw.items() if raw is not None and n not in TABLE_NAMES]
+        shapes: list[tuple[str, int | None, int | None]] = []
+        for name in names:
+            raw = self._raw[name]
+            if isinstance(raw, _ParquetSource) and name not in self._frames:
+                try:
+                    meta = pq.ParquetFile(raw.path).metadata
+                    shapes.append((name, meta.num_rows, meta.num_columns))
+                except OSError:
+                    shapes.append((name, None, None))
+            else:
+                frame = self.table(name)
+                assert frame is not None
+                shapes.append((name, frame.height, frame.width))
+        return shapes
+
+    def _description(self) -> tuple[str, list[tuple[str, str]]]:
+        """A title and ``(label, text)`` rows saying what this result is -
+        what :meth:`__repr__` and :meth:`_repr_html_` show."""
+        summary = self.summary
+        name = self._scene.name if self._scene is not None else summary.get("name")
+        title = f"granrs.Result {name!r}" if isinstance(name, str) else "granrs.Result"
+        rows: list[tuple[str, str]] = []
+        scene = self._scene
+        if scene is not None:
+            kind = scene.get("boundary.kind", "?")
+            # the summary says what ran (a preset may choose the responses)
+            representation = summary.get("boundary_kind") or scene.get("boundary.representation", "modes")
+            if representation == "response":
+                kind += " (contact responses)"
+            chains = scene.get("chains", [])
+            rows.append(
+                (
+                    "scene",
+                    f"{kind}, {len(chains)} chain{'s' if len(chains) != 1 else ''}, "
+                    f"t_end {_short(scene.get('t_end', None))}, {scene.get('units', '?')} units",
+                )
+            )
+        run = f"method {_short(summary.get('method'))}, dt {_short(summary.get('dt'))}"
+        if summary.get("extrapolation"):
+            run += f" and {_short(summary.get('dt_fine'))}, extrapolated ({summary['extrapolation']})"
+        run += f", {_short(summary.get('steps'))} steps"
+        if summary.get("modes"):
+            run += f", {_short(summary['modes'])} modes"
+        if isinstance(summary.get("wall_seconds"), (int, float)):
+            run += f", {summary['wall_seconds']:.3g} s"
+        rows.append(("run", run))
+        fractions = []
+        for key, label in (
+            ("transmitted_fraction", "transmitted"),
+            ("reflected_fraction", "reflected"),
+            ("interface_fraction", "interface"),
+        ):
+            text = f"{label} {_short(summary.get(key))}"
+            estimate = summary.get(f"{key}_error")
+            if isinstance(estimate, (int, float)):
+                # the run's own error estimate of this fraction
+                text += f" +- {estimate:.1e}"
+            fractions.append(text)
+        e_in, dissipated = summary.get("e_in"), summary.get("e_dissipated_end")
+        if isinstance(dissipated, (int, float)) and isinstance(e_in, (int, float)) and e_in > 0 and dissipated:
+            fractions.append(f"dissipated {_short(dissipated / e_in)}")
+        rows.append(("fractions", ", ".join(fractions) + f" of E_in = {_short(e_in)}"))
+        # every error figure the summary holds (energy, flux, kernel, ...)
+        shown = {f"{key}_error" for key in ("transmitted_fraction", "reflected_fraction", "interface_fraction")}
+        errors = [
+            f"{key} {_short(value)}"
+            for key, value in summary.items()
+            if "error" in key.split("_") and key not in shown and (value is None or isinstance(value, (int, float)))
+        ]
+        rows.append(("errors", ", ".join(errors) if errors else "none recorded"))
+        check = summary.get("accuracy_check")
+        if isinstance(check, Mapping):
+            parts = []
+            for what in ("step", "boundary"):
+                part = check.get(what)
+                if not isinstance(part, Mapping):
+                    continue
+                if "kernel_error" in part:
+                    parts.append(f"{what}: kernel error {_short(part['kernel_error'])}")
+                else:
+                    change = (part.get("difference") or {}).get("transmitted_fraction")
+                    parts.append(f"{what}: transmitted changes by {_short(change)}")
+            rows.append(("accuracy check", "; ".join(parts)))
+        for warning in summary.get("warnings") or []:
+            rows.append(("warning", str(warning)))
+        tables = [
+            f"{n} ({_short(r)} x {_short(c)})" if r is not None else f"{n} (unreadable)"
+            for n, r, c in self._table_shapes()
+        ]
+        rows.append(("tables", ", ".join(tables) if tables else "none"))
+        if self._path is not None:
+            rows.append(("folder", str(self._path)))
+        return title, rows
+
     def __repr__(self) -> str:
-        names = ", ".join(n for n in self._raw if self._raw[n] is not None)
-        return (
-            f"Result(tables=[{names}], transmitted_fraction={self.summary.get('transmitted_fraction')!r}, "
-            f"energy_error={self._stats.get('energy_error')!r})"
+        title, rows = self._description()
+        width = max(len(label) for label, _ in rows)
+        return "\n".join([title, *(f"  {label:<{width}}  {text}" for label, text in rows)])
+
+    def _repr_html_(self) -> str:
+        """What :meth:`__repr__` says, as a table for Jupyter."""
+        from html import escape
+
+        title, rows = self._description()
+        body = "".join(
+            f"<tr><th style='text-align:left'>{escape(label)}</th><td style='text-align:left'>{escape(text)}</td></tr>"
+            for label, text in rows
         )
+        return f"<div><strong>{escape(title)}</strong><table>{body}</table></div>"
+
+
+def _short(value: Any) -> str:
+    """A summary value in a few characters: floats to 4 significant digits."""
+    if isinstance(value, float) and not isinstance(value, bool):
+        return f"{value:.4g}"
+    return "n/a" if value is None else str(value)
 
 
 #: Rows per table that the summary and figures of a streamed run read whole;

@@ -26,7 +26,7 @@ except ModuleNotFoundError:  # Python 3.10
 from . import _core
 from ._core import SceneError
 
-__all__ = ["Scene", "SceneLike", "as_scene", "builtin_scenes", "error_key"]
+__all__ = ["Scene", "SceneLike", "as_scene", "builtin_descriptions", "builtin_scenes", "error_key"]
 
 #: Anything :func:`as_scene` accepts: a Scene, a scene dict or a path to a
 #: TOML (or ``.json``) scene file.
@@ -363,6 +363,16 @@ class Scene:
 def builtin_scenes() -> dict[str, str]:
     """Built-in scenes: name -> TOML text."""
     return dict(_core.builtin_scenes())
+
+
+def builtin_descriptions() -> dict[str, str]:
+    """Built-in scenes: name -> what the scene is, in one line (the first
+    line of its TOML text, a comment)."""
+    out = {}
+    for name, text in builtin_scenes().items():
+        first = text.split("\n", 1)[0].strip()
+        out[name] = first.lstrip("#").strip() if first.startswith("#") else ""
+    return out
 
 
 def as_scene(scene: SceneLike) -> Scene:

@@ -99,36 +99,6 @@ const STATE_ARRAYS: [&str; 10] = [
     "interface",
 ];
 
-fn state_arrays(s: &State) -> [&Vec<f64>; 10] {
-    [
-        &s.u,
-        &s.v,
-        &s.a,
-        &s.f,
-        &s.d,
-        &s.w_c,
-        &s.wdot_c,
-        &s.kinetic,
-        &s.potential,
-        &s.interface,
-    ]
-}
-
-fn state_arrays_mut(s: &mut State) -> [&mut Vec<f64>; 10] {
-    [
-        &mut s.u,
-        &mut s.v,
-        &mut s.a,
-        &mut s.f,
-        &mut s.d,
-        &mut s.w_c,
-        &mut s.wdot_c,
-        &mut s.kinetic,
-        &mut s.potential,
-        &mut s.interface,
-    ]
-}
-
 fn corrupt(why: impl Into<String>) -> RunError {
     RunError::Output {
         message: format!("checkpoint unreadable: {}", why.into()),
@@ -145,7 +115,7 @@ impl Checkpoint {
         rows: Vec<(&'static str, u64)>,
     ) -> Checkpoint {
         let mut names: Vec<String> = STATE_ARRAYS.iter().map(|n| n.to_string()).collect();
-        let mut arrays: Vec<Vec<f64>> = state_arrays(s).iter().map(|a| a.to_vec()).collect();
+        let mut arrays: Vec<Vec<f64>> = s.arrays().iter().map(|a| a.to_vec()).collect();
         let (stepper_header, stepper_arrays) = stepper.save();
         for (name, a) in stepper_arrays {
             names.push(name.to_string());
@@ -246,7 +216,7 @@ impl Checkpoint {
                 self.header.fingerprint
             )));
         }
-        for (dst, src) in state_arrays_mut(s).into_iter().zip(&self.arrays) {
+        for (dst, src) in s.arrays_mut().into_iter().zip(&self.arrays) {
             if dst.len() != src.len() {
                 return Err(corrupt("array lengths differ from the scene's"));
             }

@@ -94,8 +94,22 @@ fn fastest_contact(chains: &[ChainParams], v_max: f64) -> f64 {
     t
 }
 
-/// Compile a scene into its model and the solver it asks for.
+/// Compile a scene into its model and the solver it asks for. A response
+/// path the preset chose but that refuses the compiled scene (overlapping
+/// load patches, a kernel that cannot be built or kept in memory) gives way
+/// to the mode set, and the model says why.
 pub fn compile(scene: &Scene) -> Result<(Model, Solver), SceneError> {
+    match compile_as(scene) {
+        Err(e) if scene.response_chosen() => {
+            let mut modal = scene.clone();
+            modal.refuse_response(&e);
+            compile_as(&modal)
+        }
+        done => done,
+    }
+}
+
+fn compile_as(scene: &Scene) -> Result<(Model, Solver), SceneError> {
     let mut model = compile_model(scene)?;
     let solver = Solver::for_scene(scene, &model)?;
     if let (BoundaryModel::Modal(set), true) = (&model.boundary, solver.mollify) {
@@ -113,8 +127,67 @@ pub fn compile(scene: &Scene) -> Result<(Model, Solver), SceneError> {
             ));
         }
     }
+    check_backward_growth(scene, &model, &solver)?;
     crate::plan::check(scene, &model, &solver)?;
     Ok((model, solver))
+}
+
+/// Largest growth a damped mode may take in a composition's backward stage
+/// (e^(lambda |tau|), lambda its fastest decay rate): 100.
+const MAX_BACKWARD_GROWTH: f64 = 100.0;
+
+/// A damped boundary under a composition with a backward stage (Yoshida's
+/// 1 - 2 w1 = -1.70 of `splitting4`, Suzuki's 1 - 4p = -0.66 of `graded4`,
+/// Kahan-Li's -0.31 drift of `graded6`): the exact damped flow runs
+/// backwards there and grows by e^(lambda |tau|). The composition is exact
+/// for the free flow and of its order for the coupled one as long as that
+/// growth stays moderate; a mode damped so heavily that it exceeds
+/// `MAX_BACKWARD_GROWTH` within the nominal step would amplify the kicks
+/// (and rounding) it carries, so the scene is refused with the step that
+/// keeps it (the forward schemes, `iterative` and `splitting`, take any).
+/// Modes the mollifier takes out of the coupling are never kicked and not
+/// counted.
+fn check_backward_growth(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneError> {
+    use crate::scene::Method;
+    use crate::scheme::splitting::{dkd, kahan_li6, mollifier, suzuki5, yoshida};
+    let BoundaryModel::Modal(set) = &model.boundary else {
+        return Ok(());
+    };
+    if set.gamma.is_empty() {
+        return Ok(());
+    }
+    let most_negative = |f: &[f64]| f.iter().fold(0.0f64, |m, &x| m.max(-x));
+    let back = match solver.method {
+        Method::Iterative | Method::Splitting => return Ok(()),
+        Method::Splitting4 => most_negative(&yoshida()),
+        Method::Graded4 => most_negative(&suzuki5()),
+        Method::Graded6 => most_negative(&dkd(&kahan_li6()).0),
+        Method::Adaptive => most_negative(&yoshida()).max(most_negative(&dkd(&kahan_li6()).0)),
+    };
+    let h = solver.dt;
+    let mut lambda: f64 = 0.0;
+    for (k, (&w, &g)) in set.omega.iter().zip(&set.gamma).enumerate() {
+        let coupled = !solver.mollify || set.phi.iter().any(|p| p[k] * mollifier(w * h) != 0.0);
+        if coupled {
+            let sigma = 0.5 * g;
+            lambda = lambda.max(sigma + (sigma * sigma - w * w).max(0.0).sqrt());
+        }
+    }
+    let growth = (lambda * back * h).exp();
+    if growth <= MAX_BACKWARD_GROWTH {
+        return Ok(());
+    }
+    let f = scene.boundary.flexible().expect("a modal boundary");
+    let key = f.damping_key().unwrap_or("boundary.damping_ratio");
+    let safe = MAX_BACKWARD_GROWTH.ln() / (lambda * back) * model.scale.time;
+    Err(SceneError::new(
+        key,
+        format!(
+            "damps a coupled mode at a rate {:.3e} (1/s) so fast that the backward stage of {} ({back:.2} of the step) grows it by {growth:.1e} (at most {MAX_BACKWARD_GROWTH}): use solver.method = \"iterative\" or \"splitting\" (forward stages only), or solver.dt <= {safe:.3e}",
+            lambda / model.scale.time,
+            solver.method.name()
+        ),
+    ))
 }
 
 /// The problem alone: what is simulated, in scaled units, holding only what
@@ -438,6 +511,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     };
     let static_boundary = match &boundary {
         BoundaryModel::Modal(set) => modal_static(set, &f0s),
+        BoundaryModel::Response(rb) => response_static(rb, &f0s)?,
         _ => None,
     };
     if let Some(st) = &static_boundary {
@@ -460,11 +534,44 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         patch_radius: patch,
         load,
         warnings,
+        representation_choice: scene
+            .boundary
+            .flexible()
+            .and_then(|f| f.chosen.as_ref().map(|c| c.1.clone())),
         damping,
         drives,
         e_static,
         static_boundary,
     })
+}
+
+/// A precompressed response boundary at its static deflection: the static
+/// limit of its kernel (the mode sum of `kernel = "modes"`, else the static
+/// Green's function of the actual medium averaged over the patches,
+/// `response::statics`). An unbounded medium without a static limit is
+/// refused under the first precompressed chain's key.
+fn response_static(
+    rb: &ResponseBoundary,
+    f0: &[f64],
+) -> Result<Option<crate::precompression::StaticDeflection>, SceneError> {
+    if let Some(set) = &rb.modes {
+        return Ok(modal_static(set, f0));
+    }
+    let Some(first) = f0.iter().position(|&f| f > 0.0) else {
+        return Ok(None);
+    };
+    let (c, _) = crate::response::statics::static_compliance(&rb.medium, &rb.geometry)
+        .map_err(|why| SceneError::new(format!("chains.{first}.precompression"), why))?;
+    let n = f0.len();
+    let w: Vec<f64> = (0..n)
+        .map(|i| (0..n).map(|j| c[i * n + j] * f0[j]).sum())
+        .collect();
+    let energy = 0.5 * f0.iter().zip(&w).map(|(f, w)| f * w).sum::<f64>();
+    Ok(Some(crate::precompression::StaticDeflection {
+        modes: crate::boundary::ModalState::zeros(0),
+        w,
+        energy,
+    }))
 }
 
 /// 2 zeta_n w_n of every mode (scaled), summed over the boundary's damping

@@ -15,6 +15,7 @@ pub mod contact;
 pub mod error;
 pub mod excitation;
 pub mod medium;
+pub mod metrics;
 pub mod model;
 pub mod plan;
 pub mod precompression;
@@ -29,6 +30,7 @@ pub mod solver;
 pub mod special;
 pub mod state;
 pub mod stepper;
+pub mod sweep;
 pub mod units;
 
 #[cfg(feature = "python")]

@@ -54,6 +54,15 @@ pub struct MediumError {
 }
 
 impl Medium {
+    /// Mass per unit area (string: per unit length).
+    pub fn density(&self) -> f64 {
+        match *self {
+            Medium::Membrane { density, .. }
+            | Medium::Plate { density, .. }
+            | Medium::String { density, .. } => density,
+        }
+    }
+
     pub fn dims(&self) -> usize {
         match self {
             Medium::String { .. } => 1,

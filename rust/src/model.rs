@@ -55,6 +55,16 @@ pub struct ResponseBoundary {
 }
 
 impl BoundaryModel {
+    /// The summary's name of the boundary's kind.
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            BoundaryModel::Free => "free",
+            BoundaryModel::Wall => "wall",
+            BoundaryModel::Modal(_) => "modal",
+            BoundaryModel::Response(_) => "response",
+        }
+    }
+
     /// The modes a field snapshot is evaluated from, if the scene records one.
     pub fn field_modes(&self) -> Option<&ModalSet> {
         match self {
@@ -103,6 +113,9 @@ pub struct Model {
     /// What the user should know about the compiled scene (e.g. explicit
     /// modes below the preset's rule); carried into the summary.
     pub warnings: Vec<String>,
+    /// Why a flexible boundary runs as it does when its preset chose
+    /// (`Scene::choose_representation`).
+    pub representation_choice: Option<String>,
     /// Hunt-Crossley alpha per contact (indexed like `k`), when any chain
     /// dissipates.
     pub damping: Option<Vec<f64>>,
@@ -161,6 +174,41 @@ impl Model {
                 .zip(&self.mass[c.range()])
                 .map(|(v, m)| 0.5 * m * v * v)
                 .sum(),
+        }
+    }
+    /// The scene's speed scale: the largest impact velocity; without one
+    /// (a scene excited by given velocities, a drive or a precompression)
+    /// the largest given velocity or drive impulse over the driven mass,
+    /// else the speed of the static energy over the total mass. Never 0
+    /// for an excited scene (the step controllers and the graded mesh's
+    /// grazing speed divide by it or scale with it).
+    pub fn speed_scale(&self) -> f64 {
+        let v = self.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+        if v > 0.0 {
+            return v;
+        }
+        let mut v: f64 = 0.0;
+        for (i, ch) in self.chains.iter().enumerate() {
+            if let Some(vs) = &ch.velocities {
+                v = vs.iter().fold(v, |a, x| a.max(x.abs()));
+            }
+            if let Some(d) = self.drives.as_ref().map(|d| &d[i]) {
+                v = v.max((d.impulse() / self.mass[ch.offset]).abs());
+            }
+        }
+        if v > 0.0 {
+            return v;
+        }
+        (2.0 * self.e_in_estimate() / self.mass.iter().sum::<f64>()).sqrt()
+    }
+    /// The energy scale of the step controllers: E_in, or its estimate
+    /// when nothing is given at t = 0 (a drive, a precompression).
+    pub fn energy_scale(&self) -> f64 {
+        let e = self.e_in();
+        if e > 0.0 {
+            e
+        } else {
+            self.e_in_estimate()
         }
     }
     /// Energy scale of the run before it is known: the kinetic energy given

@@ -18,9 +18,16 @@ pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
     if let BoundaryModel::Response(_) = &model.boundary {
         // no modes: the kernel's coefficients and the history convolution's
         // transformed blocks, one more coefficient than steps
-        let (nc, n) = (model.chains.len(), solver.steps as usize + 1);
-        return crate::response::kernel::kernel_bytes(nc, n) as f64
-            + crate::response::convolution::History::bytes(3 * nc, nc, n) as f64;
+        let nc = model.chains.len();
+        return solver
+            .runs()
+            .iter()
+            .map(|&(_, steps)| {
+                let n = steps as usize + 1;
+                crate::response::kernel::kernel_bytes(nc, n) as f64
+                    + crate::response::convolution::History::bytes(3 * nc, nc, n) as f64
+            })
+            .sum();
     }
     let BoundaryModel::Modal(set) = &model.boundary else {
         return 0.0;
@@ -139,7 +146,9 @@ pub fn work_estimate(model: &Model, solver: &Solver) -> f64 {
         Method::Adaptive if model.damping.is_none() && model.drives.is_none() => 27.0,
         Method::Adaptive => 9.0,
     };
-    steps_estimate(model, solver) * passes * (model.modes() + model.granules() + 1) as f64
+    // an extrapolated run steps at H/2, H and 2H: 3.5 times the steps of H
+    let runs = if solver.extrapolate { 3.5 } else { 1.0 };
+    runs * steps_estimate(model, solver) * passes * (model.modes() + model.granules() + 1) as f64
 }
 
 /// Bytes of the field evaluator (two sine tables, the mode grid and the
@@ -246,18 +255,15 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
     let limit = model.output.max_memory;
     if let BoundaryModel::Response(b) = &model.boundary {
         if b.modes.is_none() {
-            crate::response::kernel::validate(
-                &b.medium,
-                &b.geometry,
-                solver.dt,
-                solver.steps as usize + 1,
-            )
-            .map_err(|e| {
-                SceneError::new(
-                    "boundary.kernel",
-                    format!("the exact kernel cannot be built: {e}"),
-                )
-            })?;
+            // the finest run's kernel is the longest and finest
+            let (dt, steps) = solver.runs()[0];
+            crate::response::kernel::validate(&b.medium, &b.geometry, dt, steps as usize + 1)
+                .map_err(|e| {
+                    SceneError::new(
+                        "boundary.kernel",
+                        format!("the exact kernel cannot be built: {e}"),
+                    )
+                })?;
         }
     }
     let modes = modes_bytes(model, solver);

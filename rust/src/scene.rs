@@ -169,6 +169,10 @@ pub struct Flexible {
     pub rayleigh: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub foundation_damping: Option<f64>,
+    /// The representation the accuracy preset chose when the scene left it
+    /// open (`Scene::choose_representation`), and why; not a key.
+    #[serde(skip)]
+    pub chosen: Option<(Representation, String)>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -188,8 +192,11 @@ pub enum KernelSource {
 }
 
 impl Flexible {
+    /// The representation that runs: the scene's, or its preset's choice.
     pub fn representation(&self) -> Representation {
-        self.representation.unwrap_or_default()
+        self.representation
+            .or(self.chosen.as_ref().map(|c| c.0))
+            .unwrap_or_default()
     }
     /// The kernel of a response boundary (None: a modal one).
     pub fn kernel(&self) -> Option<KernelSource> {
@@ -250,6 +257,12 @@ impl BoundarySpec {
         }
     }
     pub fn flexible(&self) -> Option<&Flexible> {
+        match self {
+            BoundarySpec::Membrane(f) | BoundarySpec::Plate(f) | BoundarySpec::String(f) => Some(f),
+            _ => None,
+        }
+    }
+    pub fn flexible_mut(&mut self) -> Option<&mut Flexible> {
         match self {
             BoundarySpec::Membrane(f) | BoundarySpec::Plate(f) | BoundarySpec::String(f) => Some(f),
             _ => None,
@@ -614,8 +627,68 @@ impl Scene {
             };
             SceneError::new(key, e.inner().to_string())
         })?;
+        let mut scene = scene;
+        scene.choose_representation();
         scene.validate()?;
         Ok(scene)
+    }
+
+    /// A flexible boundary whose representation the scene leaves to its
+    /// preset (no representation, no method, no mode keys) runs on its
+    /// contact responses - the exact boundary, with no mode truncation -
+    /// if the response path takes the rest of the scene, else on modes;
+    /// `unbounded = true` alone implies the response path. The compiler
+    /// falls back to modes too if the response path refuses the compiled
+    /// scene (`compile::compile`).
+    pub fn choose_representation(&mut self) {
+        let method_given = self.solver.method.is_some();
+        let Some(f) = self.boundary.flexible_mut() else {
+            return;
+        };
+        if f.representation.is_some() {
+            return;
+        }
+        if f.is_unbounded() {
+            f.chosen = Some((
+                Representation::Response,
+                "an unbounded boundary has no modes".into(),
+            ));
+            return;
+        }
+        let mode_keys = f.modes.is_some()
+            || f.omega_max.is_some()
+            || f.drop_unexcited.is_some()
+            || f.merge_degenerate.is_some();
+        if method_given || mode_keys {
+            return;
+        }
+        f.chosen = Some((
+            Representation::Response,
+            "the exact boundary: its contact responses, no mode truncation".into(),
+        ));
+        if let Err(e) = self.validate() {
+            self.refuse_response(&e);
+        }
+    }
+
+    /// Fall back from the preset's response path to modes, saying why.
+    pub fn refuse_response(&mut self, why: &SceneError) {
+        if let Some(f) = self.boundary.flexible_mut() {
+            f.chosen = Some((
+                Representation::Modes,
+                format!(
+                    "modes: the response path does not take this scene ({}: {})",
+                    why.key, why.message
+                ),
+            ));
+        }
+    }
+
+    /// Whether the preset chose the response path (`choose_representation`).
+    pub fn response_chosen(&self) -> bool {
+        self.boundary.flexible().is_some_and(|f| {
+            f.representation.is_none() && matches!(f.chosen, Some((Representation::Response, _)))
+        })
     }
 
     pub fn from_json_str(text: &str) -> Result<Scene, SceneError> {
@@ -655,9 +728,24 @@ impl Scene {
     pub fn method(&self) -> Method {
         if self.is_response() {
             Method::Iterative
+        } else if self.solver.method.is_none() && self.boundary_damped() {
+            // a preset never refuses what some method runs: the forward
+            // splitting takes each damped mode's exact step
+            Method::Splitting
         } else {
             self.solver.resolved_method()
         }
+    }
+
+    /// Whether a flexible boundary dissipates (a damping key above zero).
+    pub fn boundary_damped(&self) -> bool {
+        self.boundary.flexible().is_some_and(|f| {
+            f.damping_ratio.is_some_and(|z| z > 0.0)
+                || f.rayleigh
+                    .as_ref()
+                    .is_some_and(|r| r.iter().any(|&x| x > 0.0))
+                || f.foundation_damping.is_some_and(|c| c > 0.0)
+        })
     }
 
     /// The largest impact velocity of the scene (the SI velocity scale).
@@ -989,19 +1077,14 @@ fn validate_chain(c: &ChainSpec, i: usize, scene: &Scene) -> Result<(), SceneErr
     if let Some(f) = scene.boundary.flexible() {
         validate_contact_point(common, i, f, &scene.boundary)?;
     }
-    validate_excitation(common, i, n, scene)?;
+    validate_excitation(common, i, n)?;
     Ok(())
 }
 
 /// Excitation, dissipation and precompression keys of one chain: one way
 /// to give the initial velocities, one prescribed force, one way to give
 /// the damping.
-fn validate_excitation(
-    common: &ChainCommon,
-    i: usize,
-    n: usize,
-    scene: &Scene,
-) -> Result<(), SceneError> {
+fn validate_excitation(common: &ChainCommon, i: usize, n: usize) -> Result<(), SceneError> {
     let key = |k: &str| format!("chains.{i}.{k}");
     if let Some(v) = &common.velocities {
         if v.len() != n {
@@ -1056,12 +1139,6 @@ fn validate_excitation(
             ))
         }
         _ => {}
-    }
-    if common.precompression.is_some_and(|f| f > 0.0) && scene.is_response() {
-        return Err(SceneError::new(
-            key("precompression"),
-            "is not built for a response boundary (its convolution starts from a boundary at rest, not from a static deflection): use boundary.representation = \"modes\"",
-        ));
     }
     Ok(())
 }
@@ -1129,24 +1206,24 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
             .with_allowed("\"iterative\""));
         }
         if m.is_graded() {
-            let extra = scene.chains.iter().find_map(|c| {
-                let c = c.common();
-                if c.is_damped() {
-                    Some("contact damping")
-                } else if c.pulse.is_some() || c.force_table.is_some() {
-                    Some("a force on the chain")
-                } else if c.precompression.is_some_and(|f| f > 0.0) {
-                    Some("precompression")
+            // drives (the mesh lands on their kinks) and precompression run;
+            // a Hunt-Crossley force depends on the velocity, which the
+            // compositions' kicks hold fixed, and it is clipped at F = 0
+            // while the overlap is positive, an event the mesh does not
+            // land on: the order would fall to ~2 (docs/numerics.md, The
+            // feature matrix)
+            if let Some(i) = scene.chains.iter().position(|c| c.common().is_damped()) {
+                let c = scene.chains[i].common();
+                let key = if c.restitution.is_some() {
+                    format!("chains.{i}.restitution")
                 } else {
-                    None
-                }
-            });
-            if let Some(what) = extra {
+                    format!("chains.{i}.damping")
+                };
                 return Err(SceneError::new(
-                    "solver.method",
-                    format!("= \"{}\": the graded event mesh is built for elastic contacts and an impulsive start, not for {what}; use \"splitting\", \"iterative\" or \"adaptive\"", m.name()),
+                    key,
+                    format!("contact damping does not run with solver.method = \"{}\": the graded event mesh holds each kick's velocity fixed and does not land where a Hunt-Crossley force reaches zero, so its order would be lost; use \"splitting4\", \"adaptive\" (step doubling on splitting4), \"splitting\" or \"iterative\"", m.name()),
                 )
-                .with_allowed("\"splitting\", \"iterative\", \"adaptive\""));
+                .with_allowed("\"splitting\", \"splitting4\", \"iterative\", \"adaptive\""));
             }
         }
         if scene.is_response() && m != Method::Iterative {
@@ -1157,29 +1234,9 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
             .with_allowed("\"iterative\""));
         }
     }
-    if let Some(f) = scene.boundary.flexible() {
-        let damped = f.damping_ratio.is_some_and(|z| z > 0.0)
-            || f.rayleigh
-                .as_ref()
-                .is_some_and(|r| r.iter().any(|&x| x > 0.0))
-            || f.foundation_damping.is_some_and(|c| c > 0.0);
-        if damped && !matches!(method, Method::Iterative | Method::Splitting) {
-            // the fourth- and sixth-order compositions step some stages
-            // backwards in time, where a damped mode grows by
-            // exp(zeta w |tau|): the rounding of heavily damped modes
-            // would be amplified, so only the forward schemes take it
-            let key = if s.method.is_some() {
-                "solver.method"
-            } else {
-                f.damping_key().unwrap_or("boundary.damping_ratio")
-            };
-            return Err(SceneError::new(
-                key,
-                format!("boundary damping runs with solver.method = \"iterative\" or \"splitting\" (exact damped modal steps, forward in time); {} steps backwards in some stages: set solver.method", method.name()),
-            )
-            .with_allowed("\"iterative\", \"splitting\""));
-        }
-    }
+    // boundary damping runs with every modal method; a composition's
+    // backward stages are bounded against the damping in
+    // `compile::check_backward_growth` (it needs the modes and the step)
     let how = if s.method.is_some() {
         format!("method = \"{}\"", method.name())
     } else {

@@ -302,10 +302,10 @@ pub const KEYS: &[Key] = &[
         B,
         "representation",
         Ty::Str(&["modes", "response"]),
-        "how the boundary is integrated: a truncated sum of modes, or its contact responses (an exact convolution, no mode truncation; docs/numerics.md)",
+        "how the boundary is integrated: a truncated sum of modes, or its contact responses (an exact convolution, no mode truncation; docs/numerics.md, Accuracy presets)",
     )
     .kinds(FLEXIBLE)
-    .default("\"modes\""),
+    .default("the preset's choice: \"response\" when neither solver.method nor a mode key (modes, omega_max, drop_unexcited, merge_degenerate) is given and the response path takes the scene, else \"modes\" (the summary's representation_choice says which and why)"),
     key(
         B,
         "kernel",
@@ -318,7 +318,7 @@ pub const KEYS: &[Key] = &[
         B,
         "unbounded",
         Ty::Bool,
-        "an infinite membrane, plate or string: no size, no edges, contact points relative to any origin; representation = \"response\" with the exact kernel only",
+        "an infinite membrane, plate or string: no size, no edges, contact points relative to any origin; runs on the response path with the exact kernel (implied when representation is not given)",
     )
     .kinds(FLEXIBLE)
     .default("false"),
@@ -453,7 +453,7 @@ pub const KEYS: &[Key] = &[
         C,
         "precompression",
         Ty::Float(NONNEGATIVE),
-        "static force F0 pushing granule 0 towards the boundary: the run starts from the static equilibrium under it (overlaps (F0/k)^(2/3), a flexible boundary's modes at its static deflection), u measured from it; not with representation = \"response\"",
+        "static force F0 pushing granule 0 towards the boundary: the run starts from the static equilibrium under it (overlaps (F0/k)^(2/3), a flexible boundary at its static deflection: its modes', or a response boundary's static compliance), u measured from it; an unbounded response boundary needs a foundation (else it has no static deflection)",
     )
     .on(TOUCHED)
     .unit("N")
@@ -502,7 +502,7 @@ pub const KEYS: &[Key] = &[
         S,
         "accuracy",
         Ty::Str(&["fast", "balanced", "reference"]),
-        "a measured preset of method, step and (disk load) modes; keys given explicitly override it",
+        "a measured preset of representation, method, step and (disk load) modes (docs/numerics.md, Accuracy presets); on a response boundary balanced and reference extrapolate from two steps and report their error estimates; keys given explicitly override it",
     )
     .default("\"balanced\""),
     key(S, "method", Ty::Str(METHODS), "the integration scheme (docs/numerics.md)").default("the preset's"),
@@ -606,6 +606,66 @@ fn applies(k: &Key, kind: Option<&str>, boundary: &str) -> bool {
     };
     let boundary_ok = k.boundaries.is_empty() || k.boundaries.contains(&boundary);
     kind_ok && boundary_ok
+}
+
+/// Remove the keys that the scene's boundary kind does not take - boundary
+/// keys of another kind, chain and output keys of other boundaries - and
+/// return them as dotted keys, in scene order: what a sweep over
+/// `boundary.kind` drops at a point whose kind does not take them. Keys a
+/// chain kind does not take stay (they are not the boundary's to drop).
+pub fn drop_inapplicable(scene: &mut Value) -> Vec<String> {
+    let mut dropped = Vec::new();
+    let Some(top) = scene.as_object_mut() else {
+        return dropped;
+    };
+    let boundary = match top
+        .get("boundary")
+        .and_then(|b| b.get("kind"))
+        .and_then(Value::as_str)
+    {
+        Some(k) if BOUNDARY_KINDS.contains(&k) => k.to_string(),
+        Some(_) => return dropped,
+        None => "free".to_string(),
+    };
+    let mut sweep = |path: String, section: Section, table: &mut Value| {
+        let Some(table) = table.as_object_mut() else {
+            return;
+        };
+        table.retain(|name, _| {
+            let keep = lookup(section, name).is_none_or(|k| {
+                let kind_ok = section != Section::Boundary
+                    || k.kinds.is_empty()
+                    || k.kinds.contains(&boundary.as_str());
+                kind_ok && (k.boundaries.is_empty() || k.boundaries.contains(&boundary.as_str()))
+            });
+            if !keep {
+                dropped.push(dotted(&path, name));
+            }
+            keep
+        });
+    };
+    if let Some(b) = top.get_mut("boundary") {
+        sweep("boundary".into(), Section::Boundary, b);
+    }
+    if let Some(Value::Array(chains)) = top.get_mut("chains") {
+        for (i, c) in chains.iter_mut().enumerate() {
+            sweep(format!("chains.{i}"), Section::Chain, c);
+        }
+    }
+    for (name, section) in [("solver", Section::Solver), ("output", Section::Output)] {
+        if let Some(t) = top.get_mut(name) {
+            sweep(name.into(), section, t);
+        }
+    }
+    // a free end has no interface table (scene.rs refuses asking for one)
+    if boundary == "free" {
+        if let Some(Value::Object(o)) = top.get_mut("output") {
+            if o.remove("interface").is_some() {
+                dropped.push("output.interface".into());
+            }
+        }
+    }
+    dropped
 }
 
 fn join(keys: &[&str]) -> String {

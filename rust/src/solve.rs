@@ -12,6 +12,7 @@ use crate::checkpoint::{Bookkeeping, Checkpoint};
 use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::record::{Recorder, Table};
+use crate::scheme::extrapolated::ESTIMATE_ORDER;
 use crate::solver::Solver;
 use crate::state::State;
 use crate::stepper::Stepper;
@@ -242,7 +243,7 @@ fn advance(
     // (adaptive, graded) keep the first step past each multiple of k
     // nominal steps - a grid in time, so their rows are the plan's (the
     // uniform run's) whatever steps they take, and evenly spaced
-    let variable = !matches!(stepper, Stepper::Fixed(_));
+    let variable = stepper.is_variable();
     let grid = solver.dt;
     let due = |n: u64, t_prev: f64, t: f64, k: u64| {
         if variable {
@@ -335,7 +336,11 @@ fn advance(
     observer.tick(t_end, t_end);
     book.steps = n;
     let wall = wall0 + clock.elapsed().as_secs_f64();
-    let mut stats = summarize(model, solver, &s, &book, wall);
+    let coarser = match &stepper {
+        Stepper::Extrapolated(x) => Some(x.coarser()),
+        _ => None,
+    };
+    let mut stats = summarize(model, solver, &s, coarser.as_ref(), &book, wall);
     stepper.report(model, solver, &s, n, &mut stats);
     Ok(Output {
         tables: rec.finish(),
@@ -343,10 +348,16 @@ fn advance(
     })
 }
 
+/// The run's summary; `coarser`, for an extrapolated run, is the same
+/// extrapolation one level coarser (from H and 2H): it differs from the
+/// run's by (2^p - 1) times the run's error for an error ~ h^p
+/// (`scheme::extrapolated::ESTIMATE_ORDER`), which gives each fraction's
+/// estimate.
 fn summarize(
     model: &Model,
     solver: &Solver,
     s: &State,
+    coarser: Option<&State>,
     book: &Bookkeeping,
     wall: f64,
 ) -> Map<String, Value> {
@@ -394,6 +405,21 @@ fn summarize(
     put("transmitted_fraction", num(part.boundary / e_in));
     put("reflected_fraction", num(f_chains / e_in));
     put("interface_fraction", num(f_iface / e_in));
+    if let Some(c) = coarser {
+        let cp = dynamic_partition(model, c, book);
+        let divisor = ESTIMATE_ORDER.exp2() - 1.0;
+        let pairs = [
+            ("transmitted", part.boundary, cp.boundary),
+            ("reflected", f_chains, cp.chains.iter().sum()),
+            ("interface", f_iface, cp.interfaces.iter().sum()),
+        ];
+        for (name, a, b) in pairs {
+            put(
+                &format!("{name}_fraction_error"),
+                num((a - b).abs() / e_in / divisor),
+            );
+        }
+    }
     if model.chains.len() > 1 {
         // per chain, above the static state like the totals (the energy
         // table's per-chain columns hold the energies themselves)
@@ -444,16 +470,15 @@ fn summarize(
             "scaled"
         }),
     );
-    put(
-        "boundary_kind",
-        json!(match &model.boundary {
-            BoundaryModel::Free => "free",
-            BoundaryModel::Wall => "wall",
-            BoundaryModel::Modal(_) => "modal",
-            BoundaryModel::Response(_) => "response",
-        }),
-    );
+    put("boundary_kind", json!(model.boundary.kind_name()));
     put("breather_granules", json!(model.output.breather_granules));
+    put(
+        "representation_choice",
+        model
+            .representation_choice
+            .clone()
+            .map_or(Value::Null, Value::String),
+    );
     put(
         "e_in_per_chain",
         per(model.chains.iter().map(|c| model.e_in_chain(c)).collect()),

@@ -29,13 +29,35 @@ pub struct Solver {
     pub max_energy_error: f64,
     /// Threads inside one run (`scheme::parallel`).
     pub threads: usize,
+    /// Run the scheme at dt/2, dt and 2 dt in step and extrapolate
+    /// (`scheme::extrapolated`; the balanced and reference presets on a
+    /// response boundary). `steps` is then even.
+    pub extrapolate: bool,
 }
+
+/// Steps per fastest contact of the presets on a response boundary
+/// (docs/accuracy.md, "The presets"), chosen from the measured errors of
+/// the reference scene (Tc = 1.8; docs/numerics.md, "Extrapolated runs"):
+/// `fast` runs the iterative scheme at Tc/60 (transmitted fraction 5e-5
+/// off); `balanced` and `reference` extrapolate it from steps of Tc/150
+/// and Tc/3600 and their halves (4e-9 and 2e-12 off; the extrapolated
+/// energy balance 1.5e-7 and 5e-11). Coarser `reference` steps were off
+/// by up to 5e-11 with their estimate 5-9 times too small: the event terms
+/// no uniform step removes.
+pub const RESPONSE_STEPS_FAST: f64 = 60.0;
+pub const RESPONSE_STEPS_BALANCED: f64 = 150.0;
+pub const RESPONSE_STEPS_REFERENCE: f64 = 3600.0;
 
 /// Steps per fastest contact of the fixed-step accuracy presets, and the
 /// refusal limit (also the largest step `adaptive` may take).
 pub const STEPS_PER_CONTACT_FAST: f64 = 20.0;
 pub const STEPS_PER_CONTACT_BALANCED: f64 = 200.0;
 pub const STEPS_PER_CONTACT_MIN: f64 = 10.0;
+/// Steps per fastest contact of `reference` when it chooses a fixed-step
+/// method (on a damped modal boundary, which `adaptive` does not take):
+/// `splitting` there errs 2.3e-7 in the reference scene's
+/// transmitted fraction (docs/accuracy.md, section 4).
+pub const STEPS_PER_CONTACT_REFERENCE_FIXED: f64 = 1000.0;
 /// Local tolerance of the `reference` preset (adaptive; an error per
 /// fastest contact time on the graded mesh).
 pub const REFERENCE_TOLERANCE: f64 = 1e-10;
@@ -52,12 +74,31 @@ impl Solver {
         // Measured on the reference scene (docs/accuracy.md, section 4):
         // fast ~7e-5, balanced ~2e-7, reference ~1e-11 relative energy
         // error (adaptive on the graded mesh; ~4e-9 before it).
+        let method = scene.method();
         let (per_contact, preset_tol) = match sv.accuracy() {
             Accuracy::Fast => (STEPS_PER_CONTACT_FAST, DEFAULT_TOLERANCE),
             Accuracy::Balanced => (STEPS_PER_CONTACT_BALANCED, DEFAULT_TOLERANCE),
+            // a fixed step where the preset's adaptive method does not run
+            Accuracy::Reference if sv.method.is_none() && method != Method::Adaptive => {
+                (STEPS_PER_CONTACT_REFERENCE_FIXED, REFERENCE_TOLERANCE)
+            }
             Accuracy::Reference => (STEPS_PER_CONTACT_MIN, REFERENCE_TOLERANCE),
         };
-        let method = scene.method();
+        // a response boundary left to its preset: the preset's step (or the
+        // scene's, when it names the preset too), extrapolated above `fast`
+        let chosen = scene.is_response()
+            && sv.method.is_none()
+            && (sv.dt.is_none() || sv.accuracy.is_some());
+        let extrapolate = chosen && sv.accuracy() != Accuracy::Fast;
+        let per_contact = if chosen {
+            match sv.accuracy() {
+                Accuracy::Fast => RESPONSE_STEPS_FAST,
+                Accuracy::Balanced => RESPONSE_STEPS_BALANCED,
+                Accuracy::Reference => RESPONSE_STEPS_REFERENCE,
+            }
+        } else {
+            per_contact
+        };
         let tu = model.scale.time;
         let t_contact = model.contact_time;
         let largest_safe = t_contact / STEPS_PER_CONTACT_MIN;
@@ -85,7 +126,11 @@ impl Solver {
             }
             None => t_contact / per_contact,
         };
-        let steps_f = (t_end / dt - 1e-9).ceil().max(1.0);
+        let mut steps_f = (t_end / dt - 1e-9).ceil().max(1.0);
+        if extrapolate {
+            // the 2 dt run of the estimate lands on t_end too
+            steps_f += steps_f % 2.0;
+        }
         if steps_f.is_nan() || steps_f > MAX_STEPS {
             let key = if sv.dt.is_some() {
                 "solver.dt"
@@ -130,6 +175,7 @@ impl Solver {
                 || std::thread::available_parallelism().map_or(1, |n| n.get()),
                 |t| t as usize,
             ),
+            extrapolate,
         })
     }
 
@@ -140,6 +186,20 @@ impl Solver {
             model.t_end
         } else {
             self.steps as f64 * self.dt
+        }
+    }
+
+    /// (step, steps) of every run the solver makes: one, or for an
+    /// extrapolated run the fine, the run's own and the coarsest.
+    pub fn runs(&self) -> Vec<(f64, u64)> {
+        if self.extrapolate {
+            vec![
+                (0.5 * self.dt, 2 * self.steps),
+                (self.dt, self.steps),
+                (2.0 * self.dt, self.steps / 2),
+            ]
+        } else {
+            vec![(self.dt, self.steps)]
         }
     }
 

@@ -96,21 +96,42 @@ impl State {
     /// graded schemes copy a state on every step.
     pub fn copy_from(&mut self, o: &State) {
         self.t = o.t;
-        for (a, b) in [
-            (&mut self.u, &o.u),
-            (&mut self.v, &o.v),
-            (&mut self.a, &o.a),
-            (&mut self.f, &o.f),
-            (&mut self.d, &o.d),
-            (&mut self.w_c, &o.w_c),
-            (&mut self.wdot_c, &o.wdot_c),
-            (&mut self.kinetic, &o.kinetic),
-            (&mut self.potential, &o.potential),
-            (&mut self.interface, &o.interface),
-        ] {
+        for (a, b) in self.arrays_mut().into_iter().zip(o.arrays()) {
             a.copy_from_slice(b);
         }
         self.e_boundary = o.e_boundary;
+    }
+
+    /// The per-granule and per-chain arrays, in the order checkpoints
+    /// store them.
+    pub fn arrays(&self) -> [&Vec<f64>; 10] {
+        [
+            &self.u,
+            &self.v,
+            &self.a,
+            &self.f,
+            &self.d,
+            &self.w_c,
+            &self.wdot_c,
+            &self.kinetic,
+            &self.potential,
+            &self.interface,
+        ]
+    }
+
+    pub fn arrays_mut(&mut self) -> [&mut Vec<f64>; 10] {
+        [
+            &mut self.u,
+            &mut self.v,
+            &mut self.a,
+            &mut self.f,
+            &mut self.d,
+            &mut self.w_c,
+            &mut self.wdot_c,
+            &mut self.kinetic,
+            &mut self.potential,
+            &mut self.interface,
+        ]
     }
 
     pub fn total_energy(&self) -> f64 {

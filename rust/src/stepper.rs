@@ -12,6 +12,7 @@ use crate::error::RunError;
 use crate::model::{BoundaryModel, Model};
 use crate::scene::Method;
 use crate::scheme::adaptive::{Adaptive, GradedAdaptive};
+use crate::scheme::extrapolated::Extrapolated;
 use crate::scheme::graded::Graded;
 use crate::scheme::{Scheme, SolveStats};
 use crate::solver::Solver;
@@ -28,6 +29,9 @@ pub(crate) enum Stepper {
     AdaptiveGraded(Box<GradedAdaptive>),
     /// The graded event mesh (`graded4`, `graded6`).
     Graded(Box<Graded>),
+    /// Fixed steps at H/2, H and 2H in step, extrapolated (the balanced
+    /// and reference presets on a response boundary).
+    Extrapolated(Box<Extrapolated>),
 }
 
 /// The stepper's part of a checkpoint: a fixed-step scheme's stored pair
@@ -63,6 +67,9 @@ pub enum StepperHeader {
         counts: (u64, u64, u64, u64),
         position: (usize, u64, u64, u64, f64, f64),
     },
+    /// Runs extrapolated in step: the steps of H taken; each run's state,
+    /// stored pair and clock follow among the arrays.
+    Extrapolated { n: u64 },
 }
 
 /// The graded mesh's arrays: its scheme's stored pair and the per-contact
@@ -94,25 +101,25 @@ fn restore_graded(
 impl Stepper {
     /// The stepper the solver asks for, started from the state at t = 0.
     pub(crate) fn new(model: &Model, solver: &Solver, s: &mut State) -> Result<Stepper, RunError> {
-        Ok(
-            if solver.method == Method::Adaptive && GradedAdaptive::takes(model) {
-                let mut a = GradedAdaptive::new(model, solver, s)?;
-                a.init(model, s);
-                Stepper::AdaptiveGraded(Box::new(a))
-            } else if solver.method == Method::Adaptive {
-                let mut a = Adaptive::new(model, solver, s);
-                a.init(model, s)?;
-                Stepper::Adaptive(Box::new(a))
-            } else if solver.method.is_graded() {
-                let mut g = Graded::new(model, solver, s)?;
-                g.init(model, s);
-                Stepper::Graded(Box::new(g))
-            } else {
-                let mut sc = Scheme::new(model, solver, solver.method, solver.dt)?;
-                sc.init(model, s);
-                Stepper::Fixed(sc)
-            },
-        )
+        Ok(if solver.extrapolate {
+            Stepper::Extrapolated(Box::new(Extrapolated::new(model, solver, s)?))
+        } else if solver.method == Method::Adaptive && GradedAdaptive::takes(model) {
+            let mut a = GradedAdaptive::new(model, solver, s)?;
+            a.init(model, s);
+            Stepper::AdaptiveGraded(Box::new(a))
+        } else if solver.method == Method::Adaptive {
+            let mut a = Adaptive::new(model, solver, s);
+            a.init(model, s)?;
+            Stepper::Adaptive(Box::new(a))
+        } else if solver.method.is_graded() {
+            let mut g = Graded::new(model, solver, s)?;
+            g.init(model, s);
+            Stepper::Graded(Box::new(g))
+        } else {
+            let mut sc = Scheme::new(model, solver, solver.method, solver.dt)?;
+            sc.init(model, s);
+            Stepper::Fixed(sc)
+        })
     }
 
     /// One step (a fixed one, or the next the controller or mesh takes,
@@ -129,7 +136,14 @@ impl Stepper {
             Stepper::Adaptive(a) => a.step(model, s, t_end),
             Stepper::AdaptiveGraded(a) => a.step(model, s, t_end),
             Stepper::Graded(g) => g.step(model, s, t_end),
+            Stepper::Extrapolated(x) => x.step(model, s),
         }
+    }
+
+    /// Whether the steps vary (adaptive, graded): such runs record on the
+    /// time grid of the nominal step rather than by step count.
+    pub(crate) fn is_variable(&self) -> bool {
+        !matches!(self, Stepper::Fixed(_) | Stepper::Extrapolated(_))
     }
 
     /// Whether a run that took `n` steps to `s` has ended: fixed steps
@@ -137,7 +151,7 @@ impl Stepper {
     #[inline]
     pub(crate) fn done(&self, solver: &Solver, n: u64, s: &State, t_end: f64) -> bool {
         match self {
-            Stepper::Fixed(_) => n == solver.steps,
+            Stepper::Fixed(_) | Stepper::Extrapolated(_) => n == solver.steps,
             _ => s.t >= t_end,
         }
     }
@@ -148,6 +162,7 @@ impl Stepper {
             Stepper::Adaptive(a) => a.modal_displacement(s, q),
             Stepper::AdaptiveGraded(a) => a.graded_mut().scheme_mut().modal_displacement(s, q),
             Stepper::Graded(g) => g.scheme_mut().modal_displacement(s, q),
+            Stepper::Extrapolated(x) => x.modal_displacement(q),
         }
     }
 
@@ -162,6 +177,7 @@ impl Stepper {
                 .position(|(x, y)| !(x.is_finite() && y.is_finite())),
             Stepper::Graded(g) => g.scheme().non_finite_mode(),
             Stepper::AdaptiveGraded(a) => a.graded().scheme().non_finite_mode(),
+            Stepper::Extrapolated(x) => x.non_finite_mode(),
         }
     }
 
@@ -203,6 +219,10 @@ impl Stepper {
                     graded_arrays(g),
                 )
             }
+            Stepper::Extrapolated(x) => {
+                let (n, arrays) = x.save();
+                (StepperHeader::Extrapolated { n }, arrays)
+            }
             Stepper::Adaptive(a) => {
                 let (level, accepted, rejected, h_min, h_max) = a.position();
                 (
@@ -232,6 +252,10 @@ impl Stepper {
         header: &StepperHeader,
         arrays: &[Vec<f64>],
     ) -> Result<(), String> {
+        if let (Stepper::Extrapolated(x), StepperHeader::Extrapolated { n }) = (&mut *self, header)
+        {
+            return x.restore(model, *n, arrays);
+        }
         let (q, v) = match arrays {
             [q, v, ..] => (q, v),
             _ => return Err("truncated data".into()),
@@ -313,31 +337,48 @@ impl Stepper {
                 );
                 stats.insert("discarded_steps".into(), json!(st.discarded));
             }
-            Stepper::Fixed(sc) => {
-                let st = sc.stats();
-                let solves = if solver.method == Method::Iterative
-                    && matches!(model.boundary, BoundaryModel::Modal(_))
-                {
-                    n as f64
-                } else {
-                    0.0
-                };
-                stats.insert(
-                    "iterations_mean".into(),
-                    json!(if solves > 0.0 {
-                        st.iterations as f64 / solves
-                    } else {
-                        0.0
-                    }),
-                );
-                stats.insert("iterations_max".into(), json!(st.iterations_max));
-                stats.insert("residual_max".into(), json!(st.residual_max));
-                if let Some((err, images, seconds)) = sc.kernel_info() {
-                    stats.insert("kernel_error".into(), json!(err));
-                    stats.insert("kernel_images".into(), json!(images));
-                    stats.insert("kernel_seconds".into(), json!(seconds));
+            Stepper::Extrapolated(x) => {
+                fixed_report(x.fine_scheme(), model, solver, 2 * n, stats);
+                stats.insert("extrapolation".into(), json!("richardson"));
+                stats.insert("dt_fine".into(), json!(0.5 * solver.dt * model.scale.time));
+                if x.fine_scheme().kernel_info().is_some() {
+                    stats.insert("kernel_seconds".into(), json!(x.kernel_seconds()));
                 }
             }
+            Stepper::Fixed(sc) => fixed_report(sc, model, solver, n, stats),
         }
+    }
+}
+
+/// A fixed-step scheme's keys of the summary after `n` steps.
+fn fixed_report(
+    sc: &Scheme,
+    model: &Model,
+    solver: &Solver,
+    n: u64,
+    stats: &mut Map<String, Value>,
+) {
+    let st = sc.stats();
+    let solves = if solver.method == Method::Iterative
+        && matches!(model.boundary, BoundaryModel::Modal(_))
+    {
+        n as f64
+    } else {
+        0.0
+    };
+    stats.insert(
+        "iterations_mean".into(),
+        json!(if solves > 0.0 {
+            st.iterations as f64 / solves
+        } else {
+            0.0
+        }),
+    );
+    stats.insert("iterations_max".into(), json!(st.iterations_max));
+    stats.insert("residual_max".into(), json!(st.residual_max));
+    if let Some((err, images, seconds)) = sc.kernel_info() {
+        stats.insert("kernel_error".into(), json!(err));
+        stats.insert("kernel_images".into(), json!(images));
+        stats.insert("kernel_seconds".into(), json!(seconds));
     }
 }

@@ -353,30 +353,92 @@ fn a_damped_response_kernel_repeats_the_damped_modal_run() {
     }
 }
 
+/// The damped membrane (16 x 16 modes, zeta = 0.05, restitution-free
+/// dimer) to t = 20: the final state of every granule, (u, v).
+fn damped_final(method: &str, dt: f64) -> (Vec<f64>, f64) {
+    let toml = edit(
+        &damped_membrane("damping_ratio = 0.05", method, dt, ""),
+        &[
+            ("", "t_end", "20.0"),
+            ("output", "every", "1000000000"),
+            ("output", "granules", "true"),
+        ],
+    );
+    let out = run(&toml);
+    let (u, v) = (col(&out, "granules", "u"), col(&out, "granules", "v"));
+    let n = 10;
+    let mut x: Vec<f64> = u[u.len() - n..].to_vec();
+    x.extend_from_slice(&v[v.len() - n..]);
+    (x, out.stat("energy_error"))
+}
+
+/// Every modal method takes boundary damping, each mode stepped by its
+/// exact damped flow (backwards in a composition's negative stages) and
+/// the order kept: the final state against a graded6 run at dt = 0.01
+/// (the source: self-convergence at the scheme's order), and the energy
+/// balance total + dissipated - E0 (a trapezoid sum of the dissipated
+/// power, so second order whatever the scheme) holds.
 #[test]
-fn backward_stepping_methods_refuse_boundary_damping() {
-    // splitting4, adaptive and the graded compositions have stages of
-    // negative length, where a damped mode grows as exp(zeta w |tau|)
-    let damped = edit(&reference_toml(), &[("boundary", "damping_ratio", "0.05")]);
-    for method in ["splitting4", "adaptive", "graded4", "graded6"] {
-        let t = edit(&damped, &[("solver", "method", &format!("\"{method}\""))]);
-        let t = if method == "adaptive" {
-            t.lines()
-                .filter(|l| !l.starts_with("dt ="))
-                .collect::<Vec<_>>()
-                .join("\n")
-        } else {
-            t
-        };
-        let err = granrs::Scene::from_toml_str(&t).unwrap_err().to_string();
-        assert!(
-            err.contains("solver.method") && err.contains("iterative"),
-            "{method}: {err}"
-        );
+fn the_high_order_methods_keep_their_order_with_boundary_damping() {
+    let (reference, _) = damped_final("graded6", 0.01);
+    for (method, dts, min) in [
+        ("splitting4", [0.08, 0.04, 0.02], 1.0),
+        ("graded4", [0.16, 0.08, 0.04], 3.7),
+        ("graded6", [0.16, 0.08, 0.04], 5.5),
+    ] {
+        let mut errs = Vec::new();
+        for dt in dts {
+            let (x, e) = damped_final(method, dt);
+            let err = x
+                .iter()
+                .zip(&reference)
+                .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+            println!("{method} dt {dt}: state error {err:.3e}, energy balance error {e:.3e}");
+            assert!(e < 1e-3, "{method} dt {dt}: balance {e}");
+            errs.push(err);
+        }
+        let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        println!("{method} with boundary damping: observed orders {orders:.2?}");
+        assert!(orders.iter().all(|&p| p >= min), "{method}: {orders:?}");
+    }
+    // adaptive (graded6 step doubling) follows its tolerance
+    let toml = damped_membrane("damping_ratio = 0.05", "adaptive", 0.1, "")
+        .replace("dt = 0.1\n", "tolerance = 1e-10\n");
+    let out = run(&edit(&toml, &[("", "t_end", "20.0")]));
+    println!(
+        "adaptive: energy balance error {:.2e}",
+        out.stat("energy_error")
+    );
+    assert!(out.stat("energy_error") < 1e-4);
+}
+
+/// A mode damped so heavily that a composition's backward stage would
+/// grow it by more than 100 is refused under the damping key, with the
+/// step that keeps it; the forward schemes take it.
+#[test]
+fn heavy_damping_is_refused_by_the_backward_stages_only() {
+    let heavy = edit(
+        &reference_toml(),
+        &[
+            ("boundary", "rayleigh", "[0.0, 500.0]"),
+            ("", "t_end", "1.0"),
+        ],
+    );
+    for method in ["splitting4", "graded4", "graded6"] {
+        let t = edit(&heavy, &[("solver", "method", &format!("\"{method}\""))]);
+        let err = granrs::Scene::from_toml_str(&t)
+            .and_then(|s| granrs::compile(&s).map(|_| ()))
+            .expect_err(method);
+        println!("{method}: {err}");
+        assert_eq!(err.key, "boundary.rayleigh", "{method}: {err}");
+        assert!(err.to_string().contains("solver.dt <="), "{err}");
     }
     for method in ["iterative", "splitting"] {
-        let t = edit(&damped, &[("solver", "method", &format!("\"{method}\""))]);
-        assert!(granrs::Scene::from_toml_str(&t).is_ok(), "{method}");
+        let t = edit(&heavy, &[("solver", "method", &format!("\"{method}\""))]);
+        assert!(
+            granrs::compile(&granrs::Scene::from_toml_str(&t).unwrap()).is_ok(),
+            "{method}"
+        );
     }
 }
 

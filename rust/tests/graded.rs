@@ -200,3 +200,70 @@ fn response_boundary_refuses_the_graded_methods() {
     assert!(text.contains("solver.method"), "{text}");
     assert!(text.contains("uniform step"), "{text}");
 }
+
+/// The membrane of `boundary_damping.rs` (16 x 16 modes, a dimer of 10)
+/// with `chain` keys, to t = 20: every granule's final (u, v).
+fn membrane_final(chain: &str, method: &str, dt: f64) -> Vec<f64> {
+    let toml = format!(
+        r#"
+t_end = 20.0
+[boundary]
+kind = "membrane"
+size = [40.0, 40.0]
+density = 0.1
+tension = 0.1
+modes = [16, 16]
+patch_radius = 2.0
+[[chains]]
+kind = "dimer"
+granules = 10
+mass_ratio = 0.5
+{chain}
+[solver]
+method = "{method}"
+dt = {dt}
+[output]
+every = 1000000000
+granules = true
+"#
+    );
+    let out = run(&toml);
+    let (u, v) = (col(&out, "granules", "u"), col(&out, "granules", "v"));
+    let mut x = u[u.len() - 10..].to_vec();
+    x.extend_from_slice(&v[v.len() - 10..]);
+    x
+}
+
+/// Drives and precompression on the graded mesh: the kicks take the drive
+/// at their own time (time drifted as a coordinate) and the mesh lands on
+/// the drive's kinks (a pulse's end, a table's points), so the orders hold,
+/// measured by self-convergence of the final state against graded6 at
+/// dt = 0.01 (a kink stepped across would leave O(h^2)).
+#[test]
+fn drives_and_precompression_keep_the_graded_orders() {
+    for (what, chain) in [
+        ("pulse", "pulse = { amplitude = 0.5, duration = 3.0 }"),
+        (
+            "force table",
+            "force_table = [[0.0, 0.0], [1.0, 0.5], [2.5, 0.2], [4.0, 0.0]]",
+        ),
+        ("precompression", "velocity = 1.0\nprecompression = 0.05"),
+    ] {
+        let reference = membrane_final(chain, "graded6", 0.01);
+        for (method, dts, min) in [
+            ("graded4", [0.16, 0.08, 0.04], 3.6),
+            ("graded6", [0.16, 0.08, 0.04], 5.3),
+        ] {
+            let e: Vec<f64> = dts
+                .iter()
+                .map(|&dt| {
+                    membrane_final(chain, method, dt)
+                        .iter()
+                        .zip(&reference)
+                        .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()))
+                })
+                .collect();
+            assert_order(&format!("{method} {what} final state"), &e, min);
+        }
+    }
+}

@@ -215,3 +215,148 @@ fn a_struck_precompressed_chain_on_a_wall_reflects_everything() {
     assert!((r + i - 1.0).abs() < 2.0 * e + 1e-12, "{r} {i}");
     assert_eq!(out.stat("transmitted_fraction"), 0.0);
 }
+
+/// The string scene on a response boundary (exact kernel or the modal one).
+fn on_string_response(chains: &[(f64, f64, f64)], kernel: &str, dt: f64, t_end: f64) -> String {
+    let base = on_string(chains, "iterative", dt, t_end, 400);
+    let base = if kernel == "exact" {
+        base.replace("modes = [400]\n", "")
+    } else {
+        base
+    };
+    edit(
+        &base,
+        &[
+            ("boundary", "representation", "\"response\""),
+            ("boundary", "kernel", &format!("\"{kernel}\"")),
+        ],
+    )
+}
+
+#[test]
+/// A response boundary starts at its kernel's static limit: on the string
+/// (exact kernel, bounded) the deflection under each chain is the Green's
+/// function's superposition F1 G(x, 30) + F2 G(x, 60) to rounding (no mode
+/// tail here), and nothing moves without an impulse.
+fn a_precompressed_response_string_stands_at_the_analytic_deflection() {
+    let out = run(&on_string_response(
+        &[(30.0, 0.1, 0.0), (60.0, 0.05, 0.0)],
+        "exact",
+        0.05,
+        5.0,
+    ));
+    for (c, x) in [(0, 30.0), (1, 60.0)] {
+        let w = first_w(&out, c);
+        let exact = 0.1 * green(x, 30.0) + 0.05 * green(x, 60.0);
+        let rel = (w - exact).abs() / exact;
+        println!("response chain {c}: w {w:.12} vs {exact:.12} (rel {rel:.1e})");
+        assert!(rel < 1e-12, "{c}: {rel}");
+    }
+    let v = max_abs(col(&out, "granules", "v"));
+    let w = col(&out, "interface", "w_contact");
+    let drift = w
+        .iter()
+        .step_by(2)
+        .fold(0.0f64, |a, x| a.max((x - w[0]).abs()));
+    println!("max |v| {v:.1e}, w drift {drift:.1e}");
+    assert!(v < 1e-12 && drift < 1e-12, "{v} {drift}");
+}
+
+#[test]
+/// Struck precompressed chains on the string: the response run against the
+/// modal kernel is the modal iterative run (the same discrete model from
+/// the same static state: forces to rounding), and with the exact kernel
+/// the modal runs approach it as their count grows (a point load's mode
+/// tail falls as 1/N); its energy balance holds to second order.
+fn a_struck_precompressed_response_run_is_the_modal_one() {
+    let chains = [(30.0, 0.1, 1.0), (60.0, 0.05, 0.0)];
+    let modal = run(&on_string(&chains, "iterative", 0.02, 40.0, 400));
+    let by_modes = run(&on_string_response(&chains, "modes", 0.02, 40.0));
+    let (fm, fr) = (
+        col(&modal, "interface", "force"),
+        col(&by_modes, "interface", "force"),
+    );
+    let peak = max_abs(fm);
+    let dev = fm
+        .iter()
+        .zip(fr)
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    println!("modal kernel vs modal run: max |dF| {dev:.2e} of peak {peak:.3}");
+    assert!(dev < 1e-10 * peak, "{dev}");
+    let exact = run(&on_string_response(&chains, "exact", 0.02, 40.0));
+    let tr = exact.stat("transmitted_fraction");
+    let mut gaps = Vec::new();
+    for n in [250, 1000, 4000] {
+        let m = run(&on_string(&chains, "iterative", 0.02, 40.0, n));
+        let g = (m.stat("transmitted_fraction") - tr).abs();
+        println!(
+            "{n} modes: transmitted {:.9} vs exact {tr:.9}: {g:.2e}",
+            m.stat("transmitted_fraction")
+        );
+        gaps.push(g);
+    }
+    assert!(gaps[2] < gaps[0] && gaps[2] < 1e-3, "{gaps:?}");
+    let errs: Vec<f64> = [0.02, 0.01]
+        .iter()
+        .map(|&dt| run(&on_string_response(&chains, "exact", dt, 40.0)).stat("energy_error"))
+        .collect();
+    let order = (errs[0] / errs[1]).log2();
+    println!("response energy errors {errs:?}, order {order:.2}");
+    assert!(errs[1] < 1e-4 && order > 1.8, "{errs:?}");
+}
+
+#[test]
+/// The membrane of the reference scene, precompressed under the dimer: the
+/// exact kernel's static deflection (mode sum with the unbounded tail,
+/// `response::statics`) is what the modal sums approach as their counts
+/// grow, and the precompressed response run rests.
+fn the_response_membrane_static_deflection_is_the_modal_limit() {
+    let toml = edit(
+        &reference_toml(),
+        &[
+            ("chains", "velocity", "0.0\nprecompression = 0.05"),
+            ("", "t_end", "5.0"),
+            ("output", "granules", "true"),
+        ],
+    );
+    let response = edit(
+        &toml.replace("modes = [128, 128]\n", ""),
+        &[("boundary", "representation", "\"response\"")],
+    );
+    let out = run(&response);
+    let w = first_w(&out, 0);
+    assert!(max_abs(col(&out, "granules", "v")) < 1e-12);
+    let mut gaps = Vec::new();
+    for n in [32, 64, 128] {
+        let m = run(&edit(
+            &toml,
+            &[("boundary", "modes", &format!("[{n}, {n}]"))],
+        ));
+        let g = (first_w(&m, 0) - w).abs() / w;
+        println!(
+            "{n} x {n} modes: w_static {:.9e} vs response {w:.9e}: rel {g:.2e}",
+            first_w(&m, 0)
+        );
+        gaps.push(g);
+    }
+    // the disk-averaged mode sum's tail falls as (kappa_max a)^-3: ~8x per
+    // doubling of the counts (measured 1.97e-1, 2.69e-2, 2.75e-3)
+    assert!(
+        gaps[0] > 5.0 * gaps[1] && gaps[1] > 5.0 * gaps[2] && gaps[2] < 4e-3,
+        "{gaps:?}"
+    );
+    // an unbounded membrane without a foundation has no static deflection
+    let unbounded = edit(
+        &response
+            .replace("size = [200.0, 200.0]\n", "")
+            .replace("at = [100.0, 100.0]\n", ""),
+        &[
+            ("boundary", "unbounded", "true"),
+            ("boundary", "foundation", "0.0"),
+        ],
+    );
+    let err = granrs::Scene::from_toml_str(&unbounded)
+        .and_then(|s| granrs::compile(&s).map(|_| ()))
+        .expect_err("no static limit");
+    assert_eq!(err.key, "chains.0.precompression", "{err}");
+}

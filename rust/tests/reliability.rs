@@ -127,6 +127,17 @@ fn preset_mode_counts_cannot_overflow() {
         &preset.replace("patch_radius = 2.0", "patch_radius = 1e-300"),
         "boundary.modes",
     );
+    // on the response path such a disk has no kernel in floating point (an
+    // impulse would move it infinitely fast): refused, not run into NaN
+    refused_with(
+        &preset
+            .replace("patch_radius = 2.0", "patch_radius = 1e-300")
+            .replace(
+                "kind = \"membrane\"",
+                "kind = \"membrane\"\nrepresentation = \"response\"",
+            ),
+        "boundary.kernel",
+    );
     let huge = preset
         .replace("size = [200.0, 200.0]", "size = [1e300, 1e300]")
         .replace("at = [100.0, 100.0]", "at = [5e299, 5e299]");
@@ -134,7 +145,17 @@ fn preset_mode_counts_cannot_overflow() {
     let huge = preset
         .replace("size = [200.0, 200.0]", "size = [1e90, 1e90]")
         .replace("at = [100.0, 100.0]", "at = [5e89, 5e89]");
-    refused_with(&huge, "boundary.modes");
+    // as modes, the preset's rule asks for more than can be counted
+    refused_with(
+        &huge.replace(
+            "kind = \"membrane\"",
+            "kind = \"membrane\"\nrepresentation = \"modes\"",
+        ),
+        "boundary.modes",
+    );
+    // left to the preset it is the exact boundary, which needs no modes
+    let out = finite_run(&huge);
+    assert_eq!(out.stats["boundary_kind"], "response");
 }
 
 #[test]

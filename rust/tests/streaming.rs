@@ -96,6 +96,12 @@ fn scenes() -> Vec<String> {
                 ("solver", "method", "\"splitting\""),
             ],
         ),
+        // the balanced preset's extrapolated response run: its three runs
+        // (states, force histories, clocks) go into the checkpoint
+        small
+            .replace("method = \"iterative\"\n", "")
+            .replace("dt = 0.01\n", "")
+            .replace("modes = [32, 32]\n", ""),
         // a precompressed membrane, driven by a pulse
         edit(
             &small,

@@ -185,6 +185,15 @@ class ResultFolder:
     def resumed(self) -> bool:
         return self._resumed
 
+    def __repr__(self) -> str:
+        # what a reader needs to know of a writer: where it goes, how far it is
+        tables = [*self._whole, *(n for n in self.writers if n not in self._whole)]
+        where = f", writing in {self._work.name}" if self._state == "open" and self._work is not None else ""
+        return (
+            f"ResultFolder({str(self.target)!r}, {self._state}{where}, "
+            f"tables=[{', '.join(tables)}], overwrite={self.overwrite})"
+        )
+
     def __enter__(self) -> ResultFolder:
         return self.open()
 

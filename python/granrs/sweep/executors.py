@@ -1,29 +1,32 @@
-"""Where a sweep's points run: local worker threads (each point in the
-Rust core, GIL released) or a dask cluster; each finished point is handed
-to a callback as it ends."""
+"""Where a sweep's chunks run: here, one chunk after another, each on a
+pool of worker threads in the core (GIL released); or as tasks of a dask
+cluster. Each finished chunk is handed to a callback as it ends."""
 
 from __future__ import annotations
 
 import os
-import sys
-from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+import uuid
+from collections.abc import Callable, Sequence
 from typing import Any
 
-from ..scene import Scene
-from .point import Measure, PointOutcome, run_point
+import polars as pl
 
-__all__ = ["default_workers", "run_threads", "run_dask"]
+from .chunks import Chunk, dask_chunk, failed_chunk, run_chunk
+from .grid import Grid
+from .layout import SweepFolder
+from .point import Measure
+
+__all__ = ["default_workers", "run_local", "run_dask", "cluster_threads"]
+
+#: ``finished(chunk, rows)``: a chunk's rows, as it ends.
+Finished = Callable[[Chunk, pl.DataFrame], None]
 
 
 def default_workers() -> int:
-    """Worker threads of a local sweep: one per core, plus one. The core's
-    pool (rayon, one thread per core) computes at most one point per core;
-    the extra thread keeps a point queued there while a finished point's
-    summary and tables are built and written in Python, so that no core
-    waits for that (measured: no loss, and 1-3% faster with tables
-    written, on 2 cores - benchmarks/sweep_efficiency.py)."""
-    return _cpu_count() + 1
+    """Worker threads of a local sweep: one per core. A chunk's points run
+    on them in the core; writing a chunk takes milliseconds against its
+    seconds of points, so no thread is kept aside for it."""
+    return _cpu_count()
 
 
 def _cpu_count() -> int:
@@ -33,68 +36,63 @@ def _cpu_count() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def outcome_of(future: Any) -> PointOutcome:
-    try:
-        outcome = future.result()
-    except Exception as err:  # noqa: BLE001 - e.g. a dask worker that died
-        return PointOutcome.failure(err, name_type=True)
-    if not isinstance(outcome, PointOutcome):
-        return PointOutcome.failure(f"a worker returned {type(outcome).__name__}, not a point outcome")
-    return outcome
-
-
-def run_threads(
+def run_local(
+    grid: Grid,
+    chunks: Sequence[Chunk],
+    folder: SweepFolder | None,
+    finished: Finished,
+    *,
     workers: int,
-    pending: Sequence[tuple[int, Scene, dict[str, Any]]],
-    point_dir: Any,
-    finished: Any,
-    measure: Measure | None,
     tables: Sequence[str] | None,
+    measure: Measure | None,
+    progress: Callable[[int, int], Any] | None,
 ) -> None:
-    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="granrs-sweep")
-    futures = {pool.submit(run_point, s, point_dir(i), sig, measure, tables): i for i, s, sig in pending}
-    waiting = set(futures)
+    for chunk in chunks:
+        finished(
+            chunk,
+            run_chunk(grid, chunk, folder, threads=workers, tables=tables, measure=measure, progress=progress),
+        )
+
+
+def cluster_threads(client: Any) -> int:
+    """Worker threads of a dask cluster (1 if it cannot tell)."""
     try:
-        while waiting:
-            done, waiting = wait(waiting, timeout=0.5, return_when=FIRST_COMPLETED)
-            for future in sorted(done, key=futures.__getitem__):
-                finished(futures[future], outcome_of(future))
-    except KeyboardInterrupt:
-        for future in waiting:
-            future.cancel()
-        running = [f for f in waiting if not f.cancelled()]
-        if running:
-            print(
-                f"\ngranrs sweep: interrupted; waiting for the {len(running)} running point(s) to finish",
-                file=sys.stderr,
-                flush=True,
-            )
-        pool.shutdown(wait=True)
-        for future in running:
-            finished(futures[future], outcome_of(future))
-        raise
-    pool.shutdown(wait=True)
+        return max(1, sum(int(n) for n in client.nthreads().values()))
+    except Exception:  # noqa: BLE001 - an unusual client still runs the sweep
+        return 1
 
 
 def run_dask(
     client: Any,
-    pending: Sequence[tuple[int, Scene, dict[str, Any]]],
-    point_dir: Any,
-    finished: Any,
-    measure: Measure | None,
+    grid: Grid,
+    chunks: Sequence[Chunk],
+    folder: SweepFolder | None,
+    finished: Finished,
+    *,
     tables: Sequence[str] | None,
+    measure: Measure | None,
 ) -> None:
     try:
         from distributed import as_completed
     except ImportError as err:  # pragma: no cover - a client without distributed is unlikely
         raise ImportError("sweep(client=...) needs dask.distributed (pip install 'dask[distributed]')") from err
+    # the grid travels once to each worker, not once a task
+    shared = client.scatter(grid, broadcast=True)
+    tag = uuid.uuid4().hex
     futures = {
-        client.submit(run_point, s.to_json(), point_dir(i), sig, measure, tables, pure=False): i
-        for i, s, sig in pending
+        client.submit(
+            dask_chunk, shared, chunk, folder, tables, measure, key=f"granrs-chunk-{tag}-{chunk.index}"
+        ): chunk
+        for chunk in chunks
     }
     try:
         for future in as_completed(list(futures)):
-            finished(futures[future], outcome_of(future))
+            chunk = futures[future]
+            try:
+                rows = future.result()
+            except Exception as err:  # noqa: BLE001 - e.g. a dask worker that died: the chunk's rows say so
+                rows = failed_chunk(grid, chunk, err)
+            finished(chunk, rows)
     except KeyboardInterrupt:
         client.cancel(list(futures))
         raise

@@ -21,7 +21,7 @@ from ..result import Result
 from ..scene import Scene, error_key
 from .table import ERROR_COLUMN, STATUS_COLUMN, summary_row
 
-__all__ = ["PointOutcome", "Measure", "run_point", "point_signature", "stored_summary"]
+__all__ = ["PointOutcome", "Measure", "run_point", "point_result", "point_signature", "stored_summary"]
 
 
 def point_signature(scene: Scene, values: Mapping[str, Any], measure: Any = None) -> dict[str, Any]:
@@ -142,14 +142,31 @@ def run_point(
         point_scene = scene if isinstance(scene, Scene) else Scene.from_json(scene)
     except SceneError as err:
         return PointOutcome.refusal(err)
-    outcome = _core.simulate_many([_one_thread(point_scene)])[0]
+    outcome, result = point_result(point_scene, measure)
+    if result is None or point_dir is None:
+        return outcome
+    try:
+        # The point's folder appears complete or not at all; one of an
+        # earlier sweep with other values is replaced.
+        with ResultFolder(point_dir, overwrite=True, metadata=result.provenance()) as folder:
+            folder.write_json("point.json", dict(signature or {}))
+            result.write_into(folder, tables=tables)
+    except Exception as err:  # noqa: BLE001 - a point that fails is a row, never the end of the sweep
+        return PointOutcome.failure(err, name_type=True)
+    return outcome
+
+
+def point_result(scene: Scene, measure: Measure | None = None) -> tuple[PointOutcome, Result | None]:
+    """Run one point's scene in the core (on one thread); its outcome (the
+    summary with the fields ``measure`` adds) and, when it ran, its Result."""
+    outcome = _core.simulate_many([_one_thread(scene)])[0]
     if isinstance(outcome, SceneError):
-        return PointOutcome.refusal(outcome)
+        return PointOutcome.refusal(outcome), None
     if isinstance(outcome, BaseException):
-        return PointOutcome.failure(outcome)
+        return PointOutcome.failure(outcome), None
     raw_tables, stats = outcome
     try:
-        result = Result(raw_tables, stats, point_scene)
+        result = Result(raw_tables, stats, scene)
         if measure is not None:
             extra = measure(result)
             if not isinstance(extra, Mapping):
@@ -157,15 +174,9 @@ def run_point(
             for key, value in extra.items():
                 result.annotate(str(key), value)  # summary.json gets the measured fields too
         summary = json_safe(result.summary)
-        if point_dir is not None:
-            # The point's folder appears complete or not at all; one of an
-            # earlier sweep with other values is replaced.
-            with ResultFolder(point_dir, overwrite=True, metadata=result.provenance()) as folder:
-                folder.write_json("point.json", dict(signature or {}))
-                result.write_into(folder, tables=tables)
     except Exception as err:  # noqa: BLE001 - a point that fails is a row, never the end of the sweep
-        return PointOutcome.failure(err, name_type=True)
-    return PointOutcome.success(summary)
+        return PointOutcome.failure(err, name_type=True), None
+    return PointOutcome.success(summary), result
 
 
 def _one_thread(scene: Scene) -> str:

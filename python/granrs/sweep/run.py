@@ -1,30 +1,54 @@
-"""Running a sweep: :func:`sweep` checks the grid, opens the sweep folder,
-reads finished points back, runs the others on an executor and keeps the
-sweep table up to date."""
+"""Running a sweep: :func:`sweep` checks the grid in the core, opens the
+sweep folder, keeps its finished chunks, runs the others on an executor
+and gathers the sweep table."""
 
 from __future__ import annotations
 
+import math
 import os
-import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import polars as pl
 
+from ..folder.parts import write_table
 from ..progress import SweepProgress
-from ..scene import Scene, SceneError, SceneLike, as_scene
-from .executors import default_workers, run_dask, run_threads
-from .grid import check_sweep, prepare_points, sweep_points
-from .layout import open_sweep_folder, point_folder, write_summary_table
-from .point import Measure, PointOutcome, point_signature, stored_summary
-from .table import POINT_COLUMN, STATUS_COLUMN, summary_row
+from ..scene import SceneLike, as_scene
+from .chunks import MAX_CHUNKS, Chunk, plan_chunk_size
+from .executors import cluster_threads, default_workers, run_dask, run_local
+from .grid import Grid, check_sweep
+from .layout import SweepFolder
+from .point import Measure
+from .table import STATUS_COLUMN, sweep_frame
 
-__all__ = ["sweep", "TABLE_INTERVAL"]
+__all__ = ["sweep", "TABLE_INTERVAL", "SUMMARY_FILE"]
 
-#: summary.parquet is rewritten at most this often (seconds) while a sweep
-#: runs, and always at its end.
+#: Kept for scripts that read it: summary.parquet is no longer rewritten
+#: while a sweep runs (each chunk writes its own part), only at the end.
 TABLE_INTERVAL = 1.0
+
+#: The whole sweep table in one file, written when a sweep ends.
+SUMMARY_FILE = "summary.parquet"
+
+
+def _tables_asked(tables: Sequence[str] | bool | None) -> Sequence[str] | None:
+    """The tables a sweep writes: none by default, every recorded one for
+    True (the core's None), else those named."""
+    if tables is None or tables is False:
+        return ()
+    if tables is True:
+        return None
+    if isinstance(tables, str):
+        return (tables,)
+    return tuple(tables)
+
+
+def _measure_name(measure: Any) -> str | None:
+    if measure is None:
+        return None
+    return f"{getattr(measure, '__module__', '?')}.{getattr(measure, '__qualname__', repr(measure))}"
 
 
 def sweep(
@@ -37,106 +61,110 @@ def sweep(
     workers: int | None = None,
     client: Any = None,
     measure: Measure | None = None,
-    tables: Sequence[str] | None = None,
+    tables: Sequence[str] | bool | None = None,
     strict: bool = False,
+    points_per_chunk: int | None = None,
 ) -> pl.DataFrame:
     """Run every point of the grid over ``params`` (``{dotted key: values}``).
 
     Returns one row per point: ``point`` (the index), one column per swept
     key (named by the key), the summary fields (see
-    :func:`granrs.metrics.summarize`), ``status`` (``"ok"``,
-    ``"refused"`` or ``"failed"``) and ``error`` - null when the point
-    ran, else ``"refused: <message>"`` or ``"failed: <message>"`` (a bad
-    point never raises).
+    :func:`granrs.metrics.summarize`; built in the core), ``status``
+    (``"ok"``, ``"refused"`` or ``"failed"``) and ``error`` - null when the
+    point ran, else ``"refused: <message>"`` or ``"failed: <message>"`` (a
+    bad point never raises). In a sweep over ``boundary.kind``, keys a
+    point's kind does not take are dropped there and named in its
+    ``dropped`` column.
 
-    Locally, ``workers`` worker threads (default :func:`default_workers`:
-    one per core plus one; ``chunk_size`` is the old name of this argument)
-    each run one point at a time in the Rust core, GIL released, on the
-    core's pool of one thread per core. With ``client`` (a
-    ``dask.distributed.Client``), every point is a dask task instead
-    (:func:`run_point` on a worker), and ``workers`` is ignored.
+    The points run in chunks (``points_per_chunk``; default: the grid in
+    at most 32 chunks, four per worker thread on a cluster), each one call
+    into the core: edits applied and validated there, the points on
+    ``workers`` threads (default :func:`default_workers`, one per core;
+    ``chunk_size`` is the old name of this argument), their summaries
+    built there. With ``client`` (a ``dask.distributed.Client``) every
+    chunk is a dask task on a worker's threads instead.
 
-    With ``out``, each point is written as soon as it finishes (by the
-    thread or dask worker that ran it): its tables as
-    ``out/points/<index>/<table>.parquet`` (read them all back with
-    :func:`sweep_tables`), ``scene.toml``, ``point.json`` and
-    ``summary.json``; ``out/summary.parquet`` is rewritten as points finish
-    (at most once a second, and at the end). A later call with the same scene and values reads finished
-    points back (those with ``summary.json`` written for the same scene)
-    instead of running them; failed points leave no summary.json, so they
-    run again.
+    With ``out``, each chunk is written as it finishes (by the thread or
+    dask worker that ran it): its rows as ``out/summary/chunk-<c>.parquet``,
+    and with ``tables`` (names, or True for every recorded one; default
+    none) each table of its points as ``out/tables/<table>/chunk-<c>.parquet``
+    with a ``point`` column. ``out/summary.parquet`` is the whole table,
+    written at the end. A later call with the same scene, values, tables
+    and measure runs only the chunks that did not finish (or had a failed
+    point). :func:`granrs.load` reads the folder back.
 
     ``measure(result) -> {name: value}`` adds fields of your own to each
-    point's row (and summary.json), computed where the point ran, e.g. a
-    number reduced from the granules table; it must be picklable for dask.
-    ``tables`` names the tables written per point (default: all recorded;
-    ``[]``: none, only summary.json, scene.toml and point.json).
+    point's row; such a sweep runs its points one by one in Python (each
+    needs its Result), and ``measure`` must be picklable for dask.
 
-    Every point's scene is validated before any point runs. A swept key
-    refused at every point (misspelt, or not a key of this scene) raises
-    SceneError naming it, once; with ``strict=True`` so does a value
-    refused at every point that has it (see :func:`check_sweep`). Other
-    refused points are rows with their error.
+    Every point's scene is validated (in the core, in parallel) before any
+    point runs. A swept key refused at every point (misspelt, or not a key
+    of this scene) raises SceneError naming it, once; with ``strict=True``
+    so does a value refused at every point that has it (see
+    :func:`check_sweep`). Other refused points are rows with their error.
 
     ``progress=True`` draws a progress bar with an ETA on stderr. Ctrl-C
-    stops starting new points, waits for those running (the core cannot
-    stop a point run from a worker thread), writes the table and re-raises.
+    stops the running chunk at once (its points are not kept), and is
+    raised; finished chunks stay in ``out``.
     """
     base = as_scene(scene)
-    points = sweep_points(params)
-    keys = list(params)
-    prepared = prepare_points(base, points)
-    check_sweep(base, params, values=strict, _prepared=(points, prepared))
+    grid = Grid.of(base, params)
+    keys = list(grid.keys)
+    n_workers = workers if workers is not None else chunk_size
+    n_workers = n_workers if n_workers is not None and n_workers > 0 else default_workers()
+    refused = check_sweep(base, params, values=strict, _grid=grid, _threads=n_workers)
+    wanted = _tables_asked(tables)
+    total = len(grid)
     out_dir = Path(out) if out is not None else None
+    if points_per_chunk is not None and points_per_chunk > 0:
+        size = int(points_per_chunk)
+    else:
+        chunks_at_most = MAX_CHUNKS if client is None else max(MAX_CHUNKS, 4 * cluster_threads(client))
+        table_bytes = None
+        if out_dir is not None and wanted != ():
+            table_bytes = float(base.info().get("memory_tables") or 0.0)
+        size = plan_chunk_size(total, chunks_at_most, table_bytes)
+    folder = None
+    done: dict[int, pl.DataFrame] = {}
     if out_dir is not None:
-        open_sweep_folder(out_dir, base, keys, points)
+        extra = {"tables": None if wanted is None else list(wanted), "measure": _measure_name(measure)}
+        folder = SweepFolder.open(out_dir, base, keys, grid.values, size, extra)
+        size = int(folder.info["chunk_size"])
+        done = folder.finished_chunks()
+    chunks = [Chunk(c, c * size, min(total, (c + 1) * size)) for c in range(math.ceil(total / size))]
+    done = {c: f for c, f in done.items() if c < len(chunks) and f.height == chunks[c].points}
+    pending = [c for c in chunks if c.index not in done]
 
-    rows: dict[int, dict[str, Any]] = {}
-    pending: list[tuple[int, Scene, dict[str, Any]]] = []
-    for index, (values, point_scene) in enumerate(zip(points, prepared)):
-        head: dict[str, Any] = {POINT_COLUMN: index, **values}
-        if isinstance(point_scene, SceneError):
-            # Same wording as the core's refusals from simulate_many.
-            rows[index] = PointOutcome.refusal(point_scene).row(head)
-            continue
-        signature = point_signature(point_scene, values, measure)
-        if out_dir is not None:
-            stored = stored_summary(point_folder(out_dir, index), signature)
-            if stored is not None:
-                rows[index] = summary_row(head, stored)
-                continue
-        pending.append((index, point_scene, signature))
+    refused_before = sum(int((f[STATUS_COLUMN] == "refused").sum()) for f in done.values())
+    skipped = sum(f.height for f in done.values()) - refused_before
+    pending_points = {int(p) for c in pending for p in grid.point_at(np.arange(c.start, c.stop))} if refused else set()
+    refused_pending = sum(1 for i, _ in refused if i in pending_points)
+    bar = SweepProgress(bool(progress), total, skipped, refused_before + refused_pending)
+    frames = dict(done)
 
-    refused = sum(1 for row in rows.values() if row.get(STATUS_COLUMN) == "refused")
-    bar = SweepProgress(bool(progress), len(points), len(rows) - refused, refused)
-
-    last_table = [0.0]
-
-    def finished(index: int, outcome: PointOutcome) -> None:
-        rows[index] = outcome.row({POINT_COLUMN: index, **points[index]})
-        # the point itself is on disk already; the table follows at most
-        # every TABLE_INTERVAL seconds (rebuilding it is O(points))
-        if out_dir is not None and time.monotonic() - last_table[0] >= TABLE_INTERVAL:
-            write_summary_table(rows, keys, out_dir)
-            last_table[0] = time.monotonic()
-        bar.update(failed=not outcome.ok)
-
-    def point_dir(index: int) -> str | None:
-        return None if out_dir is None else str(point_folder(out_dir, index))
+    def finished(chunk: Chunk, rows: pl.DataFrame) -> None:
+        frames[chunk.index] = rows
+        status = rows[STATUS_COLUMN]
+        bar.advance(int((status != "refused").sum()), int((status == "failed").sum()))
 
     bar.draw(force=True)
     try:
-        if not pending:
-            pass
-        elif client is not None:
-            run_dask(client, pending, point_dir, finished, measure, tables)
-        else:
-            n = workers if workers is not None else chunk_size
-            n = n if n is not None and n > 0 else default_workers()
-            run_threads(min(n, len(pending)), pending, point_dir, finished, measure, tables)
-    except KeyboardInterrupt:
+        if client is not None and pending:
+            run_dask(client, grid, pending, folder, finished, tables=wanted, measure=measure)
+        elif pending:
+            run_local(
+                grid,
+                pending,
+                folder,
+                finished,
+                workers=n_workers,
+                tables=wanted,
+                measure=measure,
+                progress=bar.chunk if bar.enabled else None,
+            )
+    finally:
         bar.close()
-        write_summary_table(rows, keys, out_dir)
-        raise
-    bar.close()
-    return write_summary_table(rows, keys, out_dir)
+    table = sweep_frame((frames[c] for c in sorted(frames)), keys)
+    if folder is not None:
+        write_table(out_dir / SUMMARY_FILE, table.to_arrow(), folder.metadata)  # type: ignore[operator]
+    return table

@@ -4,14 +4,14 @@ point's summary fields, ``status`` and ``error`` - and its typed columns."""
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import polars as pl
 
 from ..folder.files import json_safe
 
-__all__ = ["POINT_COLUMN", "ERROR_COLUMN", "STATUS_COLUMN", "rows_to_frame", "summary_row"]
+__all__ = ["POINT_COLUMN", "ERROR_COLUMN", "STATUS_COLUMN", "rows_to_frame", "summary_row", "sweep_frame"]
 
 #: Columns that come before the swept parameters in every sweep table.
 POINT_COLUMN = "point"
@@ -90,3 +90,23 @@ def summary_row(head: Mapping[str, Any], summary: Mapping[str, Any]) -> dict[str
     row[STATUS_COLUMN] = "ok"
     row[ERROR_COLUMN] = None
     return row
+
+
+def sweep_frame(frames: Iterable[pl.DataFrame], keys: Sequence[str]) -> pl.DataFrame:
+    """Chunks' rows as one sweep table in point order: ``point``, the swept
+    keys, the summary fields, ``status`` and ``error`` last."""
+    parts = [f for f in frames if f.height]
+    if not parts:
+        return pl.DataFrame(
+            {
+                POINT_COLUMN: pl.Series([], dtype=pl.Int64),
+                **{k: pl.Series([], dtype=pl.Float64) for k in keys},
+                STATUS_COLUMN: pl.Series([], dtype=pl.Utf8),
+                ERROR_COLUMN: pl.Series([], dtype=pl.Utf8),
+            }
+        )
+    frame = pl.concat(parts, how="diagonal_relaxed") if len(parts) > 1 else parts[0]
+    head = [POINT_COLUMN, *keys]
+    tail = [c for c in ("dropped", STATUS_COLUMN, ERROR_COLUMN) if c in frame.columns]
+    middle = [c for c in frame.columns if c not in head and c not in tail]
+    return frame.select([*head, *middle, *tail]).sort(POINT_COLUMN)

@@ -126,7 +126,7 @@ pub fn of_medium(medium: &Medium, size: &[f64]) -> Box<dyn Modal> {
 pub const PHI_DROP: f64 = 1e-12;
 
 /// 2 J1(z)/z, the average of a plane sine wave's amplitude over a disk.
-fn disk_factor(z: f64) -> f64 {
+pub(crate) fn disk_factor(z: f64) -> f64 {
     if z < 1e-4 {
         1.0 - z * z / 8.0
     } else {

@@ -6,7 +6,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, Float64Array, Int32Array, RecordBatch};
+use arrow_array::{ArrayRef, Float64Array, Int32Array, Int64Array, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
@@ -112,11 +112,17 @@ pub(crate) fn json_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py,
     })
 }
 
-/// One record batch per table, the column buffers moved into Arrow without
-/// copying.
-fn table_to_arrow(t: Table) -> PyResult<PyTable> {
+/// One record batch of a table, the column buffers moved into Arrow without
+/// copying; with `point`, led by a constant `point` column (a sweep's
+/// tables of many points in one dataset).
+pub(crate) fn table_batch(t: Table, point: Option<i64>) -> PyResult<RecordBatch> {
     let mut fields = Vec::new();
     let mut arrays: Vec<ArrayRef> = Vec::new();
+    if let Some(p) = point {
+        let rows = t.num_rows();
+        fields.push(Field::new("point", DataType::Int64, false));
+        arrays.push(Arc::new(Int64Array::from(vec![p; rows])));
+    }
     for c in t.columns {
         match c.data {
             ColumnData::F64(v) => {
@@ -129,9 +135,13 @@ fn table_to_arrow(t: Table) -> PyResult<PyTable> {
             }
         }
     }
-    let schema = Arc::new(Schema::new(fields));
-    let batch = RecordBatch::try_new(schema.clone(), arrays)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    RecordBatch::try_new(Arc::new(Schema::new(fields)), arrays)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+fn table_to_arrow(t: Table) -> PyResult<PyTable> {
+    let batch = table_batch(t, None)?;
+    let schema = batch.schema();
     PyTable::try_new(vec![batch], schema)
 }
 

@@ -2,11 +2,13 @@
 //! Arrow tables and a summary dict out. This file only registers what the
 //! others define: `convert` (errors, JSON and Arrow across the boundary),
 //! `watch` (cancellation and progress shared with a run's thread), `runs`
-//! (the blocking calls) and `stream` (a streamed run).
+//! (the blocking calls), `stream` (a streamed run) and `sweep` (a sweep's
+//! points in batches).
 
 mod convert;
 mod runs;
 mod stream;
+mod sweep;
 mod watch;
 
 use pyo3::prelude::*;
@@ -30,6 +32,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::compile_scene, m)?)?;
     m.add_function(wrap_pyfunction!(runs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(runs::simulate_many, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_check, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_point, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_chunk, m)?)?;
     m.add_function(wrap_pyfunction!(stream::start_run, m)?)?;
     m.add_class::<stream::Run>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -17,7 +17,11 @@ use crate::{builtin, compile, plan, simulate_with};
 
 /// A run of one scene, watched: the same compile, memory check and run as
 /// `granrs::simulate`.
-fn run_scene(scene: &Scene, watch: &Watch, report_progress: bool) -> Result<Output, Error> {
+pub(super) fn run_scene(
+    scene: &Scene,
+    watch: &Watch,
+    report_progress: bool,
+) -> Result<Output, Error> {
     guard(|| simulate_with(scene, &mut WatchObserver(watch, report_progress)))
 }
 
@@ -77,6 +81,9 @@ pub(super) fn compile_scene<'py>(py: Python<'py>, scene_json: &str) -> PyResult<
             "granules": m.granules(),
             "contact_time": m.contact_time * u.time,
             "warnings": m.warnings,
+            "boundary_kind": m.boundary.kind_name(),
+            "representation_choice": m.representation_choice,
+            "extrapolation": sv.extrapolate.then_some("richardson"),
             "patch_radius": m.patch_radius * u.length,
             "records": crate::record::records(&m, &sv),
             "memory_modes": plan::modes_bytes(&m, &sv),

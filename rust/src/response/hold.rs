@@ -63,6 +63,65 @@ impl FohKernel {
     }
 }
 
+impl FohKernel {
+    /// The same kernel at twice the step, `steps` coefficients long (this
+    /// kernel must hold at least 2 steps + 3 coefficients): a hat of width
+    /// 2 dt is the fine hats at -dt, 0 and dt weighted 1/2, 1, 1/2 (both
+    /// sides are piecewise linear on the fine grid), so H and G coarsen by
+    /// those weights, and Q, an integral over a coarse step of the hat's
+    /// response, by the same weights over the step's two fine halves. Exact
+    /// to rounding; the extrapolated runs (`scheme::extrapolated`) build
+    /// their coarser kernels this way from the finest.
+    pub fn coarsened(&self, steps: usize) -> FohKernel {
+        assert!(self.steps >= 2 * steps + 3, "a kernel too short to coarsen");
+        let hat = |x: &[f64]| -> Vec<f64> {
+            let mut c = vec![0.0; steps + 1];
+            // the half hat at 0: the fine half hat and half the next hat
+            c[0] = x[0] + 0.5 * x[1];
+            for m in 1..=steps {
+                c[m] = 0.5 * x[2 * m - 1] + x[2 * m] + 0.5 * x[2 * m + 1];
+            }
+            c
+        };
+        let interval = |x: &[f64]| -> Vec<f64> {
+            let at = |i: isize| if i < 0 { 0.0 } else { x[i as usize] };
+            (0..=steps as isize)
+                .map(|m| {
+                    0.5 * at(2 * m - 2)
+                        + 1.5 * at(2 * m - 1)
+                        + 1.5 * at(2 * m)
+                        + 0.5 * at(2 * m + 1)
+                })
+                .collect()
+        };
+        FohKernel {
+            contacts: self.contacts,
+            steps,
+            dt: 2.0 * self.dt,
+            h: self.h.iter().map(|x| hat(x)).collect(),
+            g: self.g.iter().map(|x| hat(x)).collect(),
+            q: self.q.iter().map(|x| interval(x)).collect(),
+            images: self.images,
+            error_estimate: self.error_estimate,
+        }
+    }
+
+    /// The first `steps` coefficients of a longer kernel.
+    pub fn truncated(&self, steps: usize) -> FohKernel {
+        let cut = |all: &[Vec<f64>]| all.iter().map(|x| x[..=steps].to_vec()).collect();
+        FohKernel {
+            contacts: self.contacts,
+            steps,
+            dt: self.dt,
+            h: cut(&self.h),
+            g: cut(&self.g),
+            q: cut(&self.q),
+            images: self.images,
+            error_estimate: self.error_estimate,
+        }
+    }
+}
+
 /// Why a kernel cannot be built; the engine turns it into a scene refusal.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelError {
@@ -226,6 +285,17 @@ pub(crate) fn check_inputs(
             "a point load on a {} has no driving-point response in closed form here: give patch_radius > 0 (a disk load)",
             medium.name()
         )));
+    }
+    if a > 0.0 && dims == 2 {
+        // an impulse over the disk moves it at once by 1/(mass over the
+        // disk): a disk so small that this is not finite has no kernel in
+        // floating point (its response would be infinite from t = 0)
+        let mass = medium.density() * std::f64::consts::PI * a * a;
+        if !(mass > 0.0 && (1.0 / mass).is_finite()) {
+            return Err(KernelError::new(format!(
+                "patch_radius = {a:e} is too small: the disk's mass {mass:e} has no finite inverse"
+            )));
+        }
     }
     if let Some(l) = &geometry.size {
         if l.len() != dims || l.iter().any(|x| !(x.is_finite() && *x > 0.0)) {

@@ -952,6 +952,45 @@ granules = false
     }
 
     #[test]
+    fn a_coarsened_kernel_is_the_kernel_at_twice_the_step() {
+        // the modal closed forms at dt and 2 dt (exact for any step): the
+        // coarsening identities of `FohKernel::coarsened` against them
+        let set = ModalSet {
+            omega: vec![2.3, 7.9],
+            mass: vec![0.7, 1.3],
+            phi: vec![vec![1.0, 0.4], vec![0.3, -0.8]],
+            index: vec![[1, 0], [2, 0]],
+            considered: 2,
+            lengths: vec![1.0],
+            max_index: [2, 0],
+            wave_speed: None,
+            foundation_frequency: 0.0,
+            merged: 0,
+            gamma: Vec::new(),
+        };
+        let (dt, steps) = (0.03, 200);
+        let fine = modal_kernel(&set, dt, 2 * steps + 3);
+        let coarse = modal_kernel(&set, 2.0 * dt, steps);
+        let derived = fine.coarsened(steps);
+        for (name, a, b) in [
+            ("H", &derived.h, &coarse.h),
+            ("G", &derived.g, &coarse.g),
+            ("Q", &derived.q, &coarse.q),
+        ] {
+            for (x, y) in a.iter().zip(b.iter()) {
+                let top = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let d = x
+                    .iter()
+                    .zip(y)
+                    .map(|(p, q)| (p - q).abs())
+                    .fold(0.0, f64::max);
+                assert!(d < 1e-13 * top, "{name}: {d:e} of {top:e}");
+            }
+        }
+        assert_eq!(fine.truncated(steps).h[1][..], fine.h[1][..=steps]);
+    }
+
+    #[test]
     fn refusals_and_memory() {
         // kernel_bytes: three f64 sequences of steps + 1 per ordered pair
         assert_eq!(kernel_bytes(2, 99), 3 * 4 * 100 * 8);

@@ -10,4 +10,5 @@ pub mod modal;
 pub mod plate;
 pub mod quadrature;
 pub mod series;
+pub mod statics;
 pub mod wave;

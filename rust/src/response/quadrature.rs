@@ -315,6 +315,96 @@ pub fn interval_moments(
     m
 }
 
+/// Chebyshev points of a smooth block (`smooth_block`).
+const BLOCK_POINTS: usize = 24;
+/// A block is taken from its interpolant when the interpolant's last three
+/// Chebyshev coefficients are below this fraction of its largest.
+const BLOCK_TAIL: f64 = 1e-13;
+
+/// The interpolant of h on a block [t0, t1] of steps, if h is smooth there
+/// (no start and no singular time within a block length of it, and a
+/// bandwidth that 24 Chebyshev points resolve), and if the interpolant's
+/// coefficients show it converged: its Chebyshev coefficients on [t0, t1].
+/// Behind a wave's front a response is an analytic oscillation at the
+/// foundation frequency, so a block of hundreds of steps is one
+/// interpolant of 24 values of h instead of 2-6 per step.
+fn smooth_block(h: &dyn Response, sing: &[f64], t0: f64, t1: f64) -> Option<[f64; BLOCK_POINTS]> {
+    let len = t1 - t0;
+    let clear = sing.iter().all(|&s| s <= t0 - len || s >= t1 + len);
+    if !clear || h.start() > t0 - len || h.bandwidth() * len > 4.0 {
+        return None;
+    }
+    let n = BLOCK_POINTS;
+    let (mid, half) = (0.5 * (t0 + t1), 0.5 * len);
+    let angle = |j: usize| std::f64::consts::PI * (j as f64 + 0.5) / n as f64;
+    let f: Vec<f64> = (0..n)
+        .map(|j| h.value(mid + half * angle(j).cos()))
+        .collect();
+    let mut c = [0.0; BLOCK_POINTS];
+    for (k, ck) in c.iter_mut().enumerate() {
+        let s: f64 = f
+            .iter()
+            .enumerate()
+            .map(|(j, fj)| fj * (k as f64 * angle(j)).cos())
+            .sum();
+        *ck = 2.0 * s / n as f64;
+    }
+    c[0] *= 0.5;
+    let top = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let tail = c[n - 3..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    (top.is_finite() && tail <= BLOCK_TAIL * top).then_some(c)
+}
+
+/// sum c_k T_k(x) (Clenshaw).
+#[inline]
+fn chebyshev(c: &[f64; BLOCK_POINTS], x: f64) -> f64 {
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &ck in c[1..].iter().rev() {
+        let b0 = 2.0 * x * b1 - b2 + ck;
+        b2 = b1;
+        b1 = b0;
+    }
+    x * b1 - b2 + c[0]
+}
+
+/// Moments of intervals b..e: from one interpolant where h is smooth over
+/// them (`smooth_block`), each interval then by a 4-point rule on it (its
+/// length is a small part of the block, so the rule's error is that
+/// part to the 8th power), else interval by interval.
+fn block_moments(
+    h: &dyn Response,
+    sing: &[f64],
+    (b, e): (usize, usize),
+    dt: f64,
+    rule: &TimeRule,
+    gauss4: &Gauss,
+) -> Vec<Moments> {
+    let (t0, t1) = (b as f64 * dt, e as f64 * dt);
+    let Some(c) = (e - b >= 32)
+        .then(|| smooth_block(h, sing, t0, t1))
+        .flatten()
+    else {
+        return (b..e)
+            .map(|k| interval_moments(h, sing, k, dt, rule))
+            .collect();
+    };
+    let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
+    (b..e)
+        .map(|k| {
+            let tk = k as f64 * dt;
+            let mut m = [0.0; 5];
+            for (x, w) in gauss4.x.iter().zip(&gauss4.w) {
+                let hv = chebyshev(&c, (tk + dt * x - mid) / half) * w * dt;
+                let wt = weights(*x);
+                for j in 0..5 {
+                    m[j] += wt[j] * hv;
+                }
+            }
+            m
+        })
+        .collect()
+}
+
 /// Sorted, deduplicated singular times of a response.
 pub fn singular_set(h: &dyn Response) -> Vec<f64> {
     let mut sing = h.singular_times();
@@ -343,14 +433,13 @@ pub fn sum_moments(terms: &[&dyn Response], dt: f64, n: usize, rule: &TimeRule) 
             b = e;
         }
     }
+    let gauss4 = Gauss::new(4);
     let parts: Vec<(usize, Vec<Moments>)> = tasks
         .par_iter()
         .map(|&(r, b, e)| {
             (
                 b,
-                (b..e)
-                    .map(|k| interval_moments(terms[r], &sings[r], k, dt, rule))
-                    .collect(),
+                block_moments(terms[r], &sings[r], (b, e), dt, rule, &gauss4),
             )
         })
         .collect();

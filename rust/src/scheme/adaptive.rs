@@ -46,7 +46,7 @@ pub struct Adaptive {
 
 impl Adaptive {
     pub fn new(model: &Model, solver: &Solver, s: &State) -> Adaptive {
-        let v_ref = model.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+        let v_ref = model.speed_scale();
         let modes = ModalState::zeros(model.modes());
         Adaptive {
             solver: solver.clone(),
@@ -61,7 +61,7 @@ impl Adaptive {
             tol: solver.tolerance,
             u_ref: v_ref * model.contact_time,
             v_ref,
-            e_ref: model.e_in(),
+            e_ref: model.energy_scale(),
             start: s.clone(),
             big: s.clone(),
             accepted: 0,
@@ -305,7 +305,7 @@ impl GradedAdaptive {
             ..solver.clone()
         };
         let graded = Graded::new(model, &base, s)?;
-        let v_ref = model.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+        let v_ref = model.speed_scale();
         Ok(GradedAdaptive {
             graded,
             memo: Memo::default(),
@@ -315,7 +315,7 @@ impl GradedAdaptive {
             contact_time: model.contact_time,
             u_ref: v_ref * model.contact_time,
             v_ref,
-            e_ref: model.e_in(),
+            e_ref: model.energy_scale(),
             big: s.clone(),
             big_q: Vec::new(),
             big_v: Vec::new(),

@@ -187,6 +187,10 @@ pub struct GradedStats {
 }
 
 pub struct Graded {
+    /// Times where a drive's force has a kink (a pulse's end, a force
+    /// table's points), increasing: the mesh lands on each, since a step
+    /// across one errs O(h^3) whatever the scheme's order.
+    kinks: Vec<f64>,
     scheme: Scheme,
     /// The nominal step (fixed for `graded4`/`graded6`; `adaptive` varies
     /// it), and the step the ladder of modal step lengths starts from.
@@ -254,8 +258,25 @@ impl Graded {
             }
         }
         let n = contacts.len();
-        let v_ref = model.chains.iter().map(|c| c.velocity).fold(0.0, f64::max);
+        // the scene's speed (a pulse alone has no impact speed, and a zero
+        // reference would land on every ~1e-40 wiggle)
+        let v_ref = model.speed_scale();
+        let mut kinks: Vec<f64> = model
+            .drives
+            .iter()
+            .flatten()
+            .flat_map(|d| {
+                d.pulse
+                    .map(|(_, tau)| tau)
+                    .into_iter()
+                    .chain(d.table.iter().map(|&(t, _)| t))
+            })
+            .filter(|&t| t > 0.0)
+            .collect();
+        kinks.sort_by(f64::total_cmp);
+        kinks.dedup();
         Ok(Graded {
+            kinks,
             scheme,
             h,
             top: h,
@@ -664,6 +685,15 @@ impl Graded {
             // a mesh step below the resolution of t (its powers underflow in
             // runs of a few subnormals): the shortest step that moves time
             hi = t.next_up() - t;
+        }
+        // land on the next kink of a drive
+        let k = self
+            .kinks
+            .partition_point(|&tk| tk <= t + 4.0 * f64::EPSILON * tk);
+        if let Some(&tk) = self.kinks.get(k) {
+            if t + hi > tk {
+                hi = tk - t;
+            }
         }
         let mut last = false;
         if hi >= remaining {

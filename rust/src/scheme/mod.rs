@@ -11,6 +11,7 @@
 
 pub mod adaptive;
 pub mod damping;
+pub mod extrapolated;
 pub mod graded;
 pub mod granules;
 pub mod iterative;
@@ -254,21 +255,40 @@ impl Scheme {
         h: f64,
         t_new: f64,
     ) -> Result<(), RunError> {
-        if let Some((drifts, kicks)) = &self.dkd {
+        if let Some((drifts, kicks)) = self.dkd.take() {
             let passes = drifts.len();
+            // a drive acts at each kick's time: the drifts so far (time is
+            // drifted like a coordinate, so the composition keeps its order
+            // for a smooth drive; graded meshes land on its kinks)
+            let mut t_kick = s.t;
+            let mut result = Ok(());
             for (pass, &fraction) in drifts.iter().enumerate() {
                 let kick = pass.checked_sub(1).map(|i| kicks[i] * h);
                 let drift = match &self.kind {
                     Kind::Splitting(sp) => sp.tau(pass),
                     _ => fraction * h,
                 };
+                if kick.is_some() {
+                    self.drive_at(model, t_kick);
+                }
                 self.chains.kick_drift(s, kick, drift, pass + 1 == passes);
-                match &mut self.kind {
-                    Kind::Verlet(_) => self.chains.rigid_contacts(s),
-                    kind => boundary_contacts(kind, model, s, pass)?,
+                t_kick += drift;
+                result = match &mut self.kind {
+                    Kind::Verlet(_) => {
+                        self.chains.rigid_contacts(s);
+                        Ok(())
+                    }
+                    kind => boundary_contacts(kind, model, s, pass),
+                };
+                if result.is_err() {
+                    break;
                 }
             }
+            self.dkd = Some((drifts, kicks));
+            result?;
+            self.drive_at(model, t_new);
             self.chains.finish(s, 0.0);
+            self.close_boundary_power(s);
             return Ok(());
         }
         let stages = match &self.kind {
@@ -310,6 +330,12 @@ impl Scheme {
         if let Some(d) = &self.damping {
             d.finish(model, s);
         }
+        self.close_boundary_power(s);
+        Ok(())
+    }
+
+    /// The damped boundary's power at the step's end into the state.
+    fn close_boundary_power(&self, s: &mut State) {
         if let Some(p) = self.boundary_power() {
             s.p_diss_boundary = p;
             // the contacts' power (set just above) plus the boundary's
@@ -319,7 +345,6 @@ impl Scheme {
                 p
             };
         }
-        Ok(())
     }
 
     /// Power the damped boundary dissipates at the end of the last step

@@ -33,10 +33,13 @@ use crate::state::State;
 /// velocity, step integral.
 const KINDS: usize = 3;
 
-/// Kernels computed this process, by (boundary, contacts, step, length):
-/// every point of a sweep that shares them reuses one (a mass-ratio sweep
-/// computes its kernel once). Bounded: the oldest entries go first.
-type Cache = Mutex<Vec<(String, Arc<FohKernel>)>>;
+/// Kernels computed this process, by (boundary, contacts, step), with
+/// their length: every point of a sweep that shares them reuses one (a
+/// mass-ratio sweep computes its kernel once), and a kernel at a step that
+/// halves or quarters another's is that one coarsened
+/// (`FohKernel::coarsened`: an extrapolated run computes only its finest).
+/// Bounded: the oldest entries go first.
+type Cache = Mutex<Vec<(String, f64, Arc<FohKernel>)>>;
 
 fn cache() -> &'static Cache {
     static CACHE: OnceLock<Cache> = OnceLock::new();
@@ -45,10 +48,16 @@ fn cache() -> &'static Cache {
 
 const CACHED_KERNELS: usize = 4;
 
+/// Coefficients a kernel at h/2^levels needs to give `steps` at h by
+/// coarsening `levels` times.
+pub fn steps_to_coarsen(steps: usize, levels: u32) -> usize {
+    (0..levels).fold(steps, |n, _| 2 * n + 3)
+}
+
 /// The kernel of a response boundary at step `h` over `steps` steps. Exact
-/// kernels are cached by what they depend on (medium, contacts, step,
-/// length); a kernel summed from modes is rebuilt, as its mode set has no
-/// short exact key.
+/// kernels are cached by what they depend on (medium, contacts, step);
+/// a kernel summed from modes is rebuilt, as its mode set has no short
+/// exact key.
 pub fn kernel_for(
     b: &ResponseBoundary,
     h: f64,
@@ -57,21 +66,26 @@ pub fn kernel_for(
     if let Some(set) = &b.modes {
         return Ok(Arc::new(modal_kernel(set, h, steps)));
     }
-    let key = format!(
-        "{:?}|{:?}|{}|{}|{}",
-        b.medium,
-        b.geometry,
-        h.to_bits(),
-        steps,
-        b.damping.to_bits()
-    );
-    if let Some((_, k)) = cache()
-        .lock()
-        .expect("cache")
-        .iter()
-        .find(|(k, _)| *k == key)
+    let key = format!("{:?}|{:?}|{}", b.medium, b.geometry, b.damping.to_bits());
     {
-        return Ok(k.clone());
+        let c = cache().lock().expect("cache");
+        for levels in 0..3u32 {
+            let fine = h / f64::from(1u32 << levels);
+            let need = steps_to_coarsen(steps, levels);
+            let found = c.iter().find(|(k, dt, kernel)| {
+                *k == key && dt.to_bits() == fine.to_bits() && kernel.steps >= need
+            });
+            if let Some((_, _, kernel)) = found {
+                if levels == 0 && kernel.steps == steps {
+                    return Ok(kernel.clone());
+                }
+                let mut k = kernel.truncated(need);
+                for l in (0..levels).rev() {
+                    k = k.coarsened(steps_to_coarsen(steps, l));
+                }
+                return Ok(Arc::new(k));
+            }
+        }
     }
     let options = ExactOptions {
         damping: b.damping,
@@ -88,7 +102,7 @@ pub fn kernel_for(
     if c.len() >= CACHED_KERNELS {
         c.remove(0);
     }
-    c.push((key, kernel.clone()));
+    c.push((key, h, kernel.clone()));
     Ok(kernel)
 }
 
@@ -116,6 +130,11 @@ pub struct Response {
     /// Time spent building the kernel (0 when a cached one was reused).
     pub kernel_seconds: f64,
     field: Option<FieldModes>,
+    /// A precompressed boundary: the static force on each contact and the
+    /// static deflection under it (C F0, `response::statics`); the history
+    /// convolves the force's departure from F0 (zeros without one).
+    f_static: Vec<f64>,
+    w_static: Vec<f64>,
 }
 
 /// Modal amplitudes for field snapshots, from the force history alone: a
@@ -226,6 +245,14 @@ impl Response {
             work: 0.0,
             kernel_seconds,
             field: b.field_modes.as_ref().map(|set| FieldModes::new(set, h)),
+            f_static: match (&model.static_boundary, &model.drives) {
+                (Some(_), Some(d)) => d.iter().map(|d| d.f0).collect(),
+                _ => vec![0.0; nc],
+            },
+            w_static: model
+                .static_boundary
+                .as_ref()
+                .map_or_else(|| vec![0.0; nc], |st| st.w.clone()),
         })
     }
 
@@ -247,15 +274,27 @@ impl Response {
     }
 
     /// At rest at t = 0: the history starts with the forces at t = 0 (zero
-    /// unless a scene starts in contact).
+    /// unless a scene starts in contact) less the static ones. A
+    /// precompressed boundary stands at its static deflection, which held
+    /// the static force since t = -inf: its energy so far is that force's
+    /// work, (1/2) F0 . C F0.
     pub fn init(&mut self, model: &Model, s: &mut State) {
         for (j, ch) in model.chains.iter().enumerate() {
             self.f_old[j] = s.f[ch.last()];
+            self.f_new[j] = self.f_old[j] - self.f_static[j];
         }
-        self.history.push(&self.f_old);
-        s.w_c.fill(0.0);
+        self.history.push(&self.f_new);
+        s.w_c.copy_from_slice(&self.w_static);
+        self.w_old.copy_from_slice(&self.w_static);
         s.wdot_c.fill(0.0);
-        s.e_boundary = 0.0;
+        self.work = 0.5
+            * self
+                .f_static
+                .iter()
+                .zip(&self.w_static)
+                .map(|(f, w)| f * w)
+                .sum::<f64>();
+        s.e_boundary = self.work;
     }
 
     pub fn advance(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
@@ -266,8 +305,14 @@ impl Response {
         for (o, p) in self.past.iter_mut().enumerate() {
             *p = self.history.value(o);
         }
+        // w = w_s + past + H0 (F - F0): the solve's right-hand side holds
+        // all but H0 F
         for (j, ch) in model.chains.iter().enumerate() {
-            self.x[j] = s.u[ch.last()] - self.past[KINDS * j] - model.gap[ch.last()];
+            let mut held = self.w_static[j];
+            for i in 0..nc {
+                held -= self.h0[(j, i)] * self.f_static[i];
+            }
+            self.x[j] = s.u[ch.last()] - self.past[KINDS * j] - held - model.gap[ch.last()];
         }
         self.f_new.copy_from_slice(&self.f_old);
         solve_boundary(
@@ -289,11 +334,14 @@ impl Response {
                 self.past[KINDS * i + 2],
             );
             for j in 0..nc {
-                let f = self.f_new[j];
+                let f = self.f_new[j] - self.f_static[j];
                 w += self.h0[(i, j)] * f;
                 wd += self.g0[(i, j)] * f;
                 wbar += self.q0[(i, j)] * f;
             }
+            // the static part: w_s throughout the step
+            w += self.w_static[i];
+            wbar += self.w_static[i] * self.h;
             let (f1, f0) = (self.f_new[i], self.f_old[i]);
             dw += f1 * w - f0 * self.w_old[i] - (f1 - f0) / self.h * wbar;
             s.w_c[i] = w;
@@ -302,6 +350,9 @@ impl Response {
         }
         self.work += dw;
         s.e_boundary = self.work;
+        for (f, f0) in self.f_new.iter_mut().zip(&self.f_static) {
+            *f -= f0;
+        }
         self.history.push(&self.f_new);
         Ok(())
     }

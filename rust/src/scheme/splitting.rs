@@ -205,6 +205,9 @@ pub struct Splitting {
     acc_d: f64,
     acc_g: f64,
     pub p_boundary: f64,
+    /// Damped boundary: each mode's 2 zeta w, for `retime` (empty when
+    /// undamped).
+    gamma: Vec<f64>,
 }
 
 /// The damped single-chain pass: `pass_chunk` with the velocity's own
@@ -293,6 +296,20 @@ fn rotation(omega: &[f64], b: usize, tau: f64, n: usize, once: bool) -> (f64x4, 
         }
     }
     (f64x4::from(sn), f64x4::from(c))
+}
+
+/// The damped free flow's (c, s, cv) of block b over tau (`damped_stage`;
+/// padding 1, 0, 1).
+fn damped_lanes(omega: &[f64], gamma: &[f64], b: usize, tau: f64) -> (f64x4, f64x4, f64x4) {
+    let (mut c, mut sn, mut cv) = ([1.0; LANES], [0.0; LANES], [1.0; LANES]);
+    for l in 0..LANES {
+        let k = b * LANES + l;
+        if k < omega.len() {
+            let f = free_flow(omega[k], gamma[k], tau);
+            (c[l], sn[l], cv[l]) = (f.cq, omega[k] * f.s, f.cv);
+        }
+    }
+    (f64x4::from(c), f64x4::from(sn), f64x4::from(cv))
 }
 
 /// Bytes the graded schemes may spend on cached stage coefficients.
@@ -455,6 +472,7 @@ impl Splitting {
             acc_d: 0.0,
             acc_g: 0.0,
             p_boundary: 0.0,
+            gamma: set.gamma.clone(),
         }
     }
 
@@ -562,6 +580,22 @@ impl Splitting {
             stage.tau = tau;
             stage.pending = if self.dkd_kicks.is_some() { 0.0 } else { tau };
             stage.kick = kick_len;
+            if !self.gamma.is_empty() {
+                // a damped boundary: each mode's exact damped free flow
+                // (`damped_stage`), forwards or backwards, in place
+                for b in 0..stage.blocks.len() {
+                    let (c, sn, cv) = match same {
+                        Some(j) => (done[j].blocks[b].c, done[j].blocks[b].s, done[j].damp[b].cv),
+                        None => damped_lanes(&self.omega, &self.gamma, b, tau),
+                    };
+                    (stage.blocks[b].c, stage.blocks[b].s) = (c, sn);
+                    stage.damp[b].cv = cv;
+                    if let Some(d) = stage.dblocks.get_mut(b) {
+                        (d.0.c, d.0.s, d.1.cv) = (c, sn, cv);
+                    }
+                }
+                continue;
+            }
             for (b, blk) in stage.blocks.iter_mut().enumerate() {
                 if let Some(j) = same {
                     let from = &done[j].blocks[b];

@@ -2,8 +2,10 @@
 use granrs::solve::Output;
 use granrs::Scene;
 
+/// The reference scene as the paper integrates it (the built-in `paper`:
+/// iterative, dt = 0.01, 128 x 128 modes), which the tests edit.
 pub fn reference_toml() -> String {
-    granrs::builtin::get("reference").unwrap().to_string()
+    granrs::builtin::get("paper").unwrap().to_string()
 }
 
 /// The reference scene with `key = value` lines replaced (first match of
