@@ -464,15 +464,24 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     if let Some(f) = scene.boundary.flexible().filter(|f| f.uses_modes()) {
         if let (Some(counts), Some(Load::Disk), Some(size)) = (&f.modes, load, &f.size) {
             let size: Vec<f64> = size.iter().map(|x| x / lu).collect();
-            if let Ok(ModeSelection::Counts(rule)) =
-                preset_modes(scene.solver.accuracy(), &size, patch)
-            {
-                if counts.iter().zip(&rule).any(|(&c, &r)| (c as usize) < r) {
-                    warnings.push(format!(
-                        "boundary.modes = {counts:?} is below the {} preset's rule ({rule:?} for this patch radius): the mode truncation error is larger than that preset's (docs/accuracy.md); raise the counts or leave them to the preset",
-                        scene.solver.accuracy().name()
-                    ));
+            match preset_modes(scene.solver.accuracy(), &size, patch) {
+                Ok(ModeSelection::Counts(rule)) => {
+                    if counts.iter().zip(&rule).any(|(&c, &r)| (c as usize) < r) {
+                        warnings.push(format!(
+                            "boundary.modes = {counts:?} is below the {} preset's rule ({rule:?} for this patch radius): the mode truncation error is larger than that preset's (docs/accuracy.md); raise the counts or leave them to the preset",
+                            scene.solver.accuracy().name()
+                        ));
+                    }
                 }
+                // a patch tiny against the boundary (an SI bead on a plate):
+                // the rule asks more modes than any run keeps, so it says
+                // nothing of these counts' error - the same warning as a
+                // scene under the rule, with the way to measure it
+                Err(_) => warnings.push(format!(
+                    "boundary.modes = {counts:?}: the mode truncation error is not known from the {} preset's rule, which asks more than {MAX_MODES} modes for a patch this small against the boundary; measure it with --check-accuracy (twice the counts)",
+                    scene.solver.accuracy().name(),
+                )),
+                Ok(_) => {}
             }
         }
     }

@@ -261,7 +261,10 @@ pub fn check(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneE
                 .map_err(|e| {
                     SceneError::new(
                         "boundary.kernel",
-                        format!("the exact kernel cannot be built: {e}"),
+                        format!(
+                            "the exact kernel cannot be built: {}",
+                            e.render(&model.scale, model.units == crate::scene::Units::Si)
+                        ),
                     )
                 })?;
         }

@@ -220,3 +220,58 @@ fn materials_give_hertz_constants() {
     );
     assert!((a.stat("mass_unit") - mh).abs() < 1e-15);
 }
+
+/// An SI scene's refusal speaks SI: a steel dimer on a 0.3 m aluminium
+/// plate (2 mm: rho h = 5.4 kg/m^2, D = 52.4 N m) asked to run on the exact
+/// kernel, which a finite plate this large against its contact cannot
+/// take, names the plate's size in metres and t_end in seconds, not the
+/// scaled lengths (~4e4) the engine works in.
+#[test]
+fn an_si_kernel_refusal_is_in_si() {
+    let toml = r#"
+units = "si"
+t_end = 2e-3
+[boundary]
+kind = "plate"
+size = [0.3, 0.3]
+density = 5.4
+bending_stiffness = 52.4
+youngs_modulus = 70e9
+poisson_ratio = 0.33
+foundation = 1e6
+representation = "response"
+[[chains]]
+kind = "dimer"
+granules = 10
+radius = 0.005
+light_radius = 0.004
+density = 7800.0
+youngs_modulus = 200e9
+poisson_ratio = 0.3
+at = [0.15, 0.15]
+velocity = 0.5
+"#;
+    let scene = granrs::scene::Scene::from_toml_str(toml).expect("a valid scene");
+    // on modes, counts the preset's rule cannot judge (it asks 1.9e7 modes
+    // for a bead this small) are warned of as scaled scenes' low counts are
+    let modal = toml.replace("representation = \"response\"", "modes = [64, 64]");
+    let (model, _) =
+        granrs::compile::compile(&granrs::scene::Scene::from_toml_str(&modal).unwrap())
+            .expect("the modal plate compiles");
+    assert!(
+        model
+            .warnings
+            .iter()
+            .any(|w| w.contains("truncation error is not known")),
+        "{:?}",
+        model.warnings
+    );
+    let err = granrs::compile::compile(&scene).expect_err("the exact plate kernel refuses it");
+    let msg = err.to_string();
+    assert!(msg.contains("a 0.3 m x 0.3 m plate"), "{msg}");
+    // the kernel reaches the last whole step past t_end
+    assert!(
+        msg.contains("to t = 0.002") && msg.contains(" s (more than"),
+        "{msg}"
+    );
+}

@@ -17,6 +17,7 @@
 use std::fmt;
 
 use crate::medium::{self, Geometry, Medium, MediumError};
+use crate::units::UnitScale;
 
 /// FOH coefficients of every ordered contact pair.
 #[derive(Debug, Clone)]
@@ -122,23 +123,72 @@ impl FohKernel {
     }
 }
 
+/// The dimension of a number quoted in a kernel's message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Dim {
+    Length,
+    Time,
+    Mass,
+}
+
 /// Why a kernel cannot be built; the engine turns it into a scene refusal.
+///
+/// The kernels work in scaled units, but a refusal must speak the scene's
+/// own: a number with a dimension stands in `message` as `$0`, `$1`, ...
+/// (its scaled value in `quantities`), and `render` writes it in SI for an
+/// SI scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelError {
     pub message: String,
+    pub quantities: Vec<(Dim, f64)>,
 }
 
 impl KernelError {
     pub(crate) fn new(message: impl Into<String>) -> Self {
         KernelError {
             message: message.into(),
+            quantities: Vec::new(),
         }
     }
+
+    /// A message quoting `quantities` (scaled) at `$0`, `$1`, ...
+    pub(crate) fn quoting(message: impl Into<String>, quantities: Vec<(Dim, f64)>) -> Self {
+        KernelError {
+            message: message.into(),
+            quantities,
+        }
+    }
+
+    /// The message with its quantities in SI (`si`, by `scale`) or scaled.
+    pub fn render(&self, scale: &UnitScale, si: bool) -> String {
+        let mut text = self.message.clone();
+        // the highest index first, so that "$1" does not eat "$10"
+        for (i, &(dim, x)) in self.quantities.iter().enumerate().rev() {
+            let shown = if si {
+                let (factor, unit) = match dim {
+                    Dim::Length => (scale.length, " m"),
+                    Dim::Time => (scale.time, " s"),
+                    Dim::Mass => (scale.mass, " kg"),
+                };
+                format!("{}{unit}", six_digits(x * factor))
+            } else {
+                format!("{}", six_digits(x))
+            };
+            text = text.replace(&format!("${i}"), &shown);
+        }
+        text
+    }
+}
+
+/// `x` to six significant digits, printed shortest (0.3, not
+/// 0.30000000000000004 after a round trip through the scales).
+fn six_digits(x: f64) -> f64 {
+    format!("{x:.5e}").parse().unwrap_or(x)
 }
 
 impl fmt::Display for KernelError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.message)
+        f.write_str(&self.render(&UnitScale::IDENTITY, false))
     }
 }
 
@@ -292,9 +342,10 @@ pub(crate) fn check_inputs(
         // floating point (its response would be infinite from t = 0)
         let mass = medium.density() * std::f64::consts::PI * a * a;
         if !(mass > 0.0 && (1.0 / mass).is_finite()) {
-            return Err(KernelError::new(format!(
-                "patch_radius = {a:e} is too small: the disk's mass {mass:e} has no finite inverse"
-            )));
+            return Err(KernelError::quoting(
+                "patch_radius = $0 is too small: the disk's mass $1 has no finite inverse",
+                vec![(Dim::Length, a), (Dim::Mass, mass)],
+            ));
         }
     }
     if let Some(l) = &geometry.size {
@@ -311,9 +362,12 @@ pub(crate) fn check_inputs(
     }
     if dims == 2 {
         if let Some((j, i, d)) = medium::first_overlap(&geometry.contacts, a) {
-            return Err(KernelError::new(format!(
-                "the patches of contacts {j} and {i} overlap (centres {d} apart, radius {a})"
-            )));
+            return Err(KernelError::quoting(
+                format!(
+                    "the patches of contacts {j} and {i} overlap (centres $0 apart, radius $1)"
+                ),
+                vec![(Dim::Length, d), (Dim::Length, a)],
+            ));
         }
     }
     Ok(())

@@ -47,7 +47,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use rayon::prelude::*;
 
 use super::density::{disk_pair, Density};
-use super::hold::{image_distances, FohKernel, KernelError};
+use super::hold::{image_distances, Dim, FohKernel, KernelError};
 use super::quadrature::{assemble, Clustered, Ends, Gauss, Moments};
 use crate::medium::{Geometry, Medium};
 use crate::special::{poly_exp_moment, si_complement, sinc};
@@ -623,10 +623,10 @@ fn plate_sources(
     if let Some(l) = size {
         let count = PI * reach * reach / (l[0] * l[1]);
         if count > MAX_IMAGES as f64 {
-            return Err(KernelError::new(format!(
-                "a {} x {} plate needs ~{count:.0} images to t = {t_end} (more than {MAX_IMAGES}): plate waves are dispersive and a disk load's spectrum falls only like k^-3, so images far away still arrive; use the modal kernel for a finite plate",
-                l[0], l[1]
-            )));
+            return Err(KernelError::quoting(
+                format!("a $0 x $1 plate needs ~{count:.3e} images to t = $2 (more than {MAX_IMAGES}): plate waves are dispersive and a disk load's spectrum falls only like k^-3, so images far away still arrive; use the modal kernel for a finite plate"),
+                vec![(Dim::Length, l[0]), (Dim::Length, l[1]), (Dim::Time, t_end)],
+            ));
         }
     }
     let terms = image_distances(pi, pj, size, reach);
