@@ -5,8 +5,13 @@ the accuracy presets.
     python benchmarks/convergence.py --quick    # fewer steps (~30 s)
 
 Scenes
-  reference  granrs.Scene.reference() (dimer N = 20 on the 200 x 200
-             membrane, 128 x 128 modes -> 4096 kept, disk load, t_end = 150).
+  reference  the built-in `paper` scene's system (dimer N = 20 on the
+             200 x 200 membrane, 128 x 128 modes -> 1464 kept, disk load,
+             t_end = 150); its solver keys dropped. On this scene also the
+             response path (the same membrane on its exact contact
+             responses, no modes): `iterative` on it, and the presets'
+             Richardson extrapolation of it, both against the untruncated
+             limit RESPONSE_LIMIT.
   chain      N = 100 homogeneous chain, free end, V0 = 1, t_end = 150: the
              same schemes without a boundary (iterative and splitting are
              then the same velocity Verlet).
@@ -16,7 +21,8 @@ Scenes
              |v_0| + |v_1 - V0| at t_end. The cleanest view of the order lost
              at contact onset and release.
 
-For each fixed-step scheme (iterative, splitting, splitting4) the step is
+For each fixed-step scheme (iterative, splitting, splitting4, and the
+graded graded4 and graded6 up to GRADED_MAX steps per contact) the step is
 dt = contact_time / n for n steps per fastest contact (contact_time from the
 model's estimate, summary['contact_time'] = 1.805 on the reference scene), n
 from 10 to 1500. Measured per run: the relative energy error max|E - E0|/E_in
@@ -24,7 +30,8 @@ from 10 to 1500. Measured per run: the relative energy error max|E - E0|/E_in
 ejected fraction, kinetic energy of the last 10 granules at t_end / E_in)
 against granrs `adaptive` at tolerance 1e-12, and the stepping-loop wall time
 (summary wall_seconds, best of 2 below 1 s). `adaptive` is run at tolerances
-1e-4 .. 1e-11 for its error-versus-tolerance slope.
+1e-4 .. 1e-11 for its error-versus-tolerance slope; in the figure it sits
+at its mean steps per contact (steps x contact_time / t_end).
 
 Observed order: the least-squares slope of log(error) on log(dt) over the
 points whose error is > 30x the error floor - all of them, the coarse half
@@ -49,15 +56,66 @@ import polars as pl
 
 import granrs
 
-SCHEMES = ("iterative", "splitting", "splitting4")
+SCHEMES = ("iterative", "splitting", "splitting4", "graded4", "graded6")
+#: the graded methods reach the error floor long before this many steps per
+#: contact, and cost most of the run beyond it
+GRADED_MAX = 300
+#: each scene's t_end, for adaptive's mean steps per contact
+T_END = {"reference": 150.0, "chain": 150.0, "collision": 6.0}
+#: the reference scene's transmitted fraction without mode truncation, the
+#: dt -> 0 limit of the response path (docs/numerics.md, Extrapolated runs)
+RESPONSE_LIMIT = 0.37741115132
+RESPONSE_STEPS = (25, 50, 100, 200, 400, 800, 1600)
 EJECT_LAST = 10
 FLOOR_FACTOR = 30.0
 
 
 def reference_scene():
-    d = granrs.Scene.reference().to_dict()
+    d = granrs.Scene.builtin("paper").to_dict(defaults=False)
+    d.pop("solver", None)
+    d["name"] = "convergence-reference"
     d["output"] = {"every": 10**9, "energy": False, "interface": False, "granules": False}
     return d
+
+
+def response_rows(scene, tc, steps):
+    """The reference scene's membrane on its exact contact responses:
+    `iterative` at Tc/n, and the presets' extrapolation from Tc/n (and its
+    twins at half and twice the step), errors against RESPONSE_LIMIT."""
+    base = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scene.items()}
+    b = {k: v for k, v in base["boundary"].items() if k not in ("modes", "omega_max")}
+    base["boundary"] = {**b, "representation": "response"}
+    rows = []
+    for label, accuracy in (("response", None), ("response extrapolated", "balanced")):
+        for n in steps:
+            d = dict(base)
+            d["solver"] = {"dt": tc / n, "max_energy_error": 1.0}
+            if accuracy:
+                d["solver"]["accuracy"] = accuracy
+            else:
+                d["solver"]["method"] = "iterative"
+            r = granrs.simulate(granrs.Scene.from_dict(d), progress=False).summary
+            rows.append(
+                {
+                    "scene": "reference",
+                    "method": label,
+                    "steps_per_contact": n,
+                    "dt": tc / n,
+                    "tolerance": None,
+                    "wall_seconds": r["wall_seconds"],
+                    "energy_error": r["energy_error"],
+                    "fraction": r["transmitted_fraction"],
+                    "steps": int(r["steps"]),
+                    "contact_time": r["contact_time"],
+                    "rejected_steps": None,
+                    "fraction_error": abs(r["transmitted_fraction"] - RESPONSE_LIMIT),
+                }
+            )
+            print(
+                f"  {label:22s} n={n:5d}  E {r['energy_error']:.3e}  frac err {rows[-1]['fraction_error']:.3e}  {r['wall_seconds']:.4f} s",
+                flush=True,
+            )
+    return rows
 
 
 def chain_scene():
@@ -195,6 +253,8 @@ def main(argv=None):
         )
         for method in SCHEMES:
             for n in per_contact:
+                if method.startswith("graded") and n > GRADED_MAX:
+                    continue
                 r = run(scene, method, dt=tc / n)
                 rows.append(
                     {
@@ -230,12 +290,15 @@ def main(argv=None):
                 flush=True,
             )
 
+        if name == "reference":
+            rows += response_rows(scene, tc, RESPONSE_STEPS[:-2] if args.quick else RESPONSE_STEPS)
         df = pl.DataFrame([r for r in rows if r["scene"] == name], infer_schema_length=None)
         print(
             f"\nobserved orders on {name}: slope of log error on log dt over the points above {FLOOR_FACTOR:g}x the error floor "
             f"(all | n <= 200 steps per contact | n >= 200), and the local slopes fine -> coarse:"
         )
-        for method in SCHEMES:
+        fitted = SCHEMES + (("response", "response extrapolated") if name == "reference" else ())
+        for method in fitted:
             sub = df.filter(pl.col("method") == method)
             for meas, floor in (("energy_error", max(ref["energy_error"], 1e-14) / 10), ("fraction_error", floor_f)):
                 fits, used, local = fit_order(
@@ -302,7 +365,7 @@ def main(argv=None):
             ]
         )
         pres.write_parquet(out / "presets.parquet")
-        print("\npreset candidates on the reference scene (4096 modes, t_end 150):")
+        print("\npreset candidates on the reference scene (1464 modes, t_end 150):")
         print(
             f"{'method':10s} {'steps/contact':>13s} {'tol':>7s} {'dt':>8s} {'energy err':>10s} {'frac err':>9s} {'wall s':>7s}"
         )
@@ -331,11 +394,21 @@ def plot(df, path):
 
     scenes = df["scene"].unique(maintain_order=True).to_list()
     fig, axes = plt.subplots(len(scenes), 2, figsize=(10, 3.8 * len(scenes)), squeeze=False)
-    col = {"iterative": "C0", "splitting": "C1", "splitting4": "C2"}
-    mk = {"iterative": "o", "splitting": "s", "splitting4": "^"}
+    # iterative and splitting give nearly the same errors: iterative is
+    # drawn dashed with open markers so that both stay visible
+    style = {
+        "iterative": dict(color="C0", marker="o", ls="--", mfc="none"),
+        "splitting": dict(color="C1", marker="s", ls="-"),
+        "splitting4": dict(color="C2", marker="^", ls="-"),
+        "graded4": dict(color="C3", marker="v", ls="-"),
+        "graded6": dict(color="C4", marker="D", ls="-"),
+        "adaptive": dict(color="C5", marker="*", ls="-"),
+        "response": dict(color="C7", marker="x", ls="-."),
+        "response extrapolated": dict(color="k", marker="P", ls="-."),
+    }
     for i, scene in enumerate(scenes):
-        sub = df.filter((pl.col("scene") == scene) & pl.col("dt").is_not_null())
-        tc = sub["contact_time"][0]
+        sub = df.filter(pl.col("scene") == scene)
+        tc = sub["contact_time"].drop_nulls()[0]
         for j, (meas, lab) in enumerate(
             (
                 ("energy_error", "relative energy error"),
@@ -350,12 +423,23 @@ def plot(df, path):
             )
         ):
             ax = axes[i][j]
-            for m in SCHEMES:
-                r = sub.filter(pl.col("method") == m).sort("dt")
-                x = r["steps_per_contact"].to_numpy()
-                ax.loglog(
-                    x, np.maximum(r[meas].to_numpy(), 1e-16), "-", marker=mk[m], color=col[m], ms=4, lw=1, label=m
-                )
+            for m, st in style.items():
+                r = sub.filter(pl.col("method") == m)
+                if r.height == 0:
+                    continue
+                if m == "adaptive":
+                    # no fixed step: its mean steps per contact time
+                    x = r["steps"].to_numpy() * tc / T_END[scene]
+                    order = np.argsort(x)
+                    x, y = x[order], r[meas].to_numpy()[order]
+                    label = "adaptive (mean steps)"
+                else:
+                    r = r.sort("dt")
+                    x, y = r["steps_per_contact"].to_numpy(), r[meas].to_numpy()
+                    label = {"response": "response (no modes)", "response extrapolated": "response, extrapolated"}.get(
+                        m, m
+                    )
+                ax.loglog(x, np.maximum(y, 1e-16), ms=4, lw=1, label=label, **st)
             # guides from splitting4's coarsest point: the nominal order 4 and the measured ~2.5
             r = sub.filter(pl.col("method") == "splitting4").sort("dt", descending=True)
             xc, yc = float(r["steps_per_contact"][0]), float(r[meas][0])
@@ -366,8 +450,24 @@ def plot(df, path):
             ax.set_ylabel(lab)
             ax.set_title(f"{scene}: {lab}")
             ax.grid(True, which="major", alpha=0.3)
-            ax.legend(loc="lower left")
-    fig.tight_layout()
+            if scene == "reference" and j == 1:
+                ax.text(
+                    0.98,
+                    0.98,
+                    "modes: vs adaptive 1e-12 on the same modes\nresponse: vs the untruncated limit",
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="top",
+                    fontsize=8,
+                )
+    # one legend for every panel, below them: inside, it hid the graded
+    # and adaptive points
+    handles = {}
+    for ax in np.ravel(axes):
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=5, frameon=False)
+    fig.tight_layout(rect=(0, 0.06 if len(scenes) > 1 else 0.12, 1, 1))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 

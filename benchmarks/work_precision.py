@@ -38,14 +38,18 @@ Error measures (all against E_in or V0 = 1, i.e. relative):
                   adaptive.
 
 Wall time, best of --repeat for calls under 1 s, one thread
-(OPENBLAS_NUM_THREADS=1 unless set): scipy - time.perf_counter() around
-solve_ivp (t_eval on the grid; the mode tables are built outside it);
-granrs - by default the core's own timer of its stepping loop (summary
-wall_seconds, a run with only the final state recorded), because the
-current Python binding polls its worker thread every 50 ms, so any
-granrs.simulate call lasts at least 50 ms (see docs/accuracy.md);
---granrs-time call uses perf_counter around granrs.simulate instead. Both
-columns are in the table (core_seconds, call_seconds).
+(OPENBLAS_NUM_THREADS=1 unless set), whole calls on both sides: scipy -
+time.perf_counter() around solve_ivp (t_eval on the grid; the mode tables
+are built outside it); granrs - perf_counter around granrs.simulate (scene
+compiled, run, tables handed back). --granrs-time core uses the core's own
+timer of its stepping loop instead (summary wall_seconds). Both columns are
+in the table (core_seconds, call_seconds).
+
+The figure shows the energy and fraction errors (the velocity error is in
+the table and the printed ratios) of the granrs methods that lead somewhere
+on the frontier and of scipy's DOP853, Radau and LSODA; `iterative` (on
+these scenes within a few per cent of `splitting`) and RK45 (behind DOP853
+at every error) are in the table only.
 
 What scipy gets (the fair set-up): a vectorised numpy right-hand side (no
 Python loop over granules or modes, see scipy_model.py); atol = rtol x a
@@ -419,29 +423,27 @@ def plot(df, floors, path, granrs_time):
     matplotlib.rcParams.update(JOURNAL_RC)
 
     scenes = [s for s in ("membrane", "chain") if s in df["scene"].unique().to_list()]
-    fig, axes = plt.subplots(len(scenes), 3, figsize=(13, 3.9 * len(scenes)), squeeze=False)
+    shown = ("energy_error", "fraction_error")
+    fig, axes = plt.subplots(len(scenes), len(shown), figsize=(10, 3.9 * len(scenes)), squeeze=False)
     style = {
-        "iterative": ("C0", "o", "-"),
         "splitting": ("C1", "s", "-"),
         "splitting4": ("C2", "^", "-"),
-        "adaptive": ("C3", "D", "-"),
         "graded4": ("C8", "P", "-"),
         "graded6": ("C9", "*", "-"),
+        "adaptive": ("C3", "D", "-"),
         "DOP853": ("C4", "v", "--"),
-        "RK45": ("C5", "<", "--"),
         "Radau": ("C6", ">", "--"),
         "LSODA": ("C7", "x", "--"),
     }
     for i, scene in enumerate(scenes):
         sub = df.filter((pl.col("scene") == scene) & (pl.col("status") == "ok"))
-        for j, meas in enumerate(MEASURES):
+        for j, meas in enumerate(shown):
             ax = axes[i][j]
-            for m in (*GRANRS, *SCIPY):
+            for m, (c, mk, ls) in style.items():
                 r = sub.filter(pl.col("method") == m).sort("setting", descending=True)
                 if r.height == 0:
                     continue
                 e = np.maximum(r[meas].to_numpy(), 1e-16)
-                c, mk, ls = style[m]
                 ax.loglog(
                     r["wall_seconds"].to_numpy(),
                     e,
@@ -452,11 +454,19 @@ def plot(df, floors, path, granrs_time):
                     lw=1,
                     label=("granrs " if m in GRANRS else "scipy ") + m,
                 )
-            for key, lsty, lab in (("self", ":", "reference self-check"), ("dop", "-.", "DOP853 1e-12 vs reference")):
-                fl = floors.get((scene, meas, key))
-                if fl:
-                    ax.axhline(max(fl, 1e-16), color="k", ls=lsty, lw=0.8, label=lab)
-            ax.set_xlabel(f"wall time [s] (granrs: {'stepping loop' if granrs_time == 'core' else 'whole call'})")
+            # the reference's own floor, drawn but left out of the legend
+            fl = floors.get((scene, meas, "self"))
+            if fl:
+                ax.axhline(max(fl, 1e-16), color="k", ls=":", lw=0.8)
+                ax.annotate(
+                    "reference floor",
+                    (0.99, max(fl, 1e-16)),
+                    xycoords=("axes fraction", "data"),
+                    ha="right",
+                    va="bottom",
+                    fontsize=8,
+                )
+            ax.set_xlabel(f"wall time [s] ({'whole calls' if granrs_time == 'call' else 'granrs: stepping loop'})")
             lab = MEASURE_LABEL[meas] if meas != "fraction_error" else FRACTION_NAME[scene] + " error"
             ax.set_ylabel(lab)
             ax.set_title(f"{scene}: {lab}")
@@ -465,8 +475,8 @@ def plot(df, floors, path, granrs_time):
     for ax in np.ravel(axes):
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
-    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=5, frameon=False)
-    fig.tight_layout(rect=(0, 0.07 if len(scenes) > 1 else 0.12, 1, 1))
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=4, frameon=False)
+    fig.tight_layout(rect=(0, 0.08 if len(scenes) > 1 else 0.14, 1, 1))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
@@ -488,9 +498,9 @@ def main(argv=None):
     ap.add_argument(
         "--granrs-time",
         choices=["core", "call"],
-        default="core",
-        help="granrs wall time: the core's own stepping-loop timer (summary wall_seconds; default) or "
-        "perf_counter around granrs.simulate (includes the Python binding's 50 ms poll, see docs/accuracy.md)",
+        default="call",
+        help="granrs wall time: perf_counter around granrs.simulate (the whole call, as scipy's; default) or "
+        "the core's own stepping-loop timer (summary wall_seconds)",
     )
     ap.add_argument("--out", default="results/work_precision")
     ap.add_argument(
@@ -510,7 +520,7 @@ def main(argv=None):
             out,
             args,
             cap,
-            write_png=args.granrs_time == "core",
+            write_png=args.granrs_time == "call",
         )
         return
 
