@@ -46,10 +46,9 @@ timer of its stepping loop instead (summary wall_seconds). Both columns are
 in the table (core_seconds, call_seconds).
 
 The figure shows the energy and fraction errors (the velocity error is in
-the table and the printed ratios) of the granrs methods that lead somewhere
-on the frontier and of scipy's DOP853, Radau and LSODA; `iterative` (on
-these scenes within a few per cent of `splitting`) and RK45 (behind DOP853
-at every error) are in the table only.
+the table and the printed ratios) of the granrs methods and of scipy;
+`iterative` (its errors within ~10 % of `splitting`'s, at 1.1-1.8x its
+time on these scenes) is in the table only.
 
 What scipy gets (the fair set-up): a vectorised numpy right-hand side (no
 Python loop over granules or modes, see scipy_model.py); atol = rtol x a
@@ -432,6 +431,7 @@ def plot(df, floors, path, granrs_time):
         "graded6": ("C9", "*", "-"),
         "adaptive": ("C3", "D", "-"),
         "DOP853": ("C4", "v", "--"),
+        "RK45": ("C5", "<", "--"),
         "Radau": ("C6", ">", "--"),
         "LSODA": ("C7", "x", "--"),
     }
@@ -455,7 +455,9 @@ def plot(df, floors, path, granrs_time):
                     label=("granrs " if m in GRANRS else "scipy ") + m,
                 )
             # the reference's own floor, drawn but left out of the legend
-            fl = floors.get((scene, meas, "self"))
+            # (a fraction's: the energy error is each run's own, not a
+            # difference to the reference)
+            fl = floors.get((scene, meas, "self")) if meas == "fraction_error" else None
             if fl:
                 ax.axhline(max(fl, 1e-16), color="k", ls=":", lw=0.8)
                 ax.annotate(
