@@ -43,6 +43,11 @@ import granrs
 from granrs import plots
 from granrs.metrics import localized_energy
 
+#: The study runs on the paper's own discretisation (128 x 128 mode counts,
+#: iterative at dt = 0.01; `granrs show paper`), the scene its numbers and
+#: figure in docs/studies were measured on.
+PAPER = "paper"
+
 NAME = "breather"
 KEY = "chains.0.mass_ratio"
 LAST = 10  # granules shown in the localisation map
@@ -67,7 +72,7 @@ METRICS = (
 
 def scene(eps: float, boundary: str = "membrane", every: int = 10) -> granrs.Scene:
     values: dict[str, Any] = {"name": f"{NAME}_{boundary}_{eps:g}", KEY: eps, "output.every": every}
-    scene = granrs.Scene.reference()
+    scene = granrs.Scene.builtin(PAPER)
     if boundary != "membrane":
         scene = scene.on_boundary({"kind": boundary})
     return scene.with_values(values)
@@ -256,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
 
     grid = np.round(np.linspace(0.05, 1.0, 5 if args.quick else 39), 4)
-    base = granrs.Scene.reference().with_values({"name": f"{NAME}_sweep", "output.granules": False})
+    base = granrs.Scene.builtin(PAPER).with_values({"name": f"{NAME}_sweep", "output.granules": False})
     sweep = granrs.sweep(base, {KEY: grid}, out=out / "sweep", progress=sys.stderr.isatty())
 
     res = granrs.simulate(scene(args.eps, every=1), progress=False)

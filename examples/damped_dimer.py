@@ -48,6 +48,11 @@ import granrs
 from granrs import plots
 from granrs.metrics import localized_energy
 
+#: The study runs on the paper's own discretisation (128 x 128 mode counts,
+#: iterative at dt = 0.01; `granrs show paper`), the scene its numbers and
+#: figure in docs/studies were measured on.
+PAPER = "paper"
+
 NAME = "damped_dimer"
 KEY = "chains.0.restitution"
 EPS = "chains.0.mass_ratio"
@@ -69,7 +74,7 @@ COLUMNS = (
 
 
 def base(eps: float) -> granrs.Scene:
-    return granrs.Scene.reference().with_values(
+    return granrs.Scene.builtin(PAPER).with_values(
         {"name": f"{NAME}_{eps:g}", EPS: eps, KEY: 1.0, "chains.0.restitution_speed": 1.0}
     )
 

@@ -44,6 +44,11 @@ from matplotlib.figure import Figure
 import granrs
 from granrs import plots
 
+#: The study runs on the paper's own discretisation (128 x 128 mode counts,
+#: iterative at dt = 0.01; `granrs show paper`), the scene its numbers and
+#: figure in docs/studies were measured on.
+PAPER = "paper"
+
 NAME = "foundation_sweep"
 KF = "boundary.foundation"
 EPS = "chains.0.mass_ratio"
@@ -51,7 +56,7 @@ MASS_RATIOS = (0.5, 0.34, 1.0)
 
 
 def base_scene() -> granrs.Scene:
-    return granrs.Scene.reference().with_values({"name": NAME, "output.granules": False})
+    return granrs.Scene.builtin(PAPER).with_values({"name": NAME, "output.granules": False})
 
 
 def local_slopes(kf: np.ndarray, e: np.ndarray) -> np.ndarray:

@@ -49,6 +49,11 @@ from matplotlib.figure import Figure
 import granrs
 from granrs import plots
 
+#: The study runs on the paper's own discretisation (128 x 128 mode counts,
+#: iterative at dt = 0.01; `granrs show paper`), the scene its numbers and
+#: figure in docs/studies were measured on.
+PAPER = "paper"
+
 NAME = "mass_ratio_sweep"
 KEY = "chains.0.mass_ratio"
 CHAIN_GRANULES = 100
@@ -62,7 +67,7 @@ PROMINENCE = 5e-4
 
 
 def membrane_scene() -> granrs.Scene:
-    return granrs.Scene.reference().with_values({"name": "mass_ratio_membrane", "output.granules": False})
+    return granrs.Scene.builtin(PAPER).with_values({"name": "mass_ratio_membrane", "output.granules": False})
 
 
 def chain_scene() -> granrs.Scene:

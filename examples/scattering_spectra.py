@@ -5,11 +5,13 @@ drawn over it.
 
     python examples/scattering_spectra.py [--out DIR]      (default results/scattering_spectra)
 
-The scene is the built-in reference scene (a 20-granule dimer, eps = 0.5, on
-the 200 x 200 membrane with c = 1 and k_f/rho = 0.01, 128 x 128 mode counts)
-with the field recorded on a 129 x 129 grid (enough to resolve mode 128
+The scene is the built-in `paper` scene (the reference scene's 20-granule
+dimer, eps = 0.5, on the 200 x 200 membrane with c = 1 and k_f/rho = 0.01, in
+the paper's modal discretisation: 128 x 128 mode counts, iterative at dt =
+0.01) with the field recorded on a 129 x 129 grid (enough to resolve mode 128
 without aliasing) every 100 steps (1 time unit; Nyquist pi, above the highest
-mode frequency 2.0). It runs in about a second; the whole script in ~10 s.
+mode frequency 2.0). The run takes 0.2 s, the whole script ~8 s (idle 2-core
+machine).
 
 Writes: the run's tables (energy, interface, field: Parquet) and
 summary.json, fk_spectrum.parquet (kappa, omega, power; folded onto
@@ -49,7 +51,9 @@ FRONT_LEVEL = 0.02  # the front: outermost point with |w| >= this fraction of th
 
 
 def scene() -> granrs.Scene:
-    return granrs.Scene.reference().with_values(
+    # the paper's modal discretisation (128 x 128 mode counts): the spatial
+    # spectrum is checked against the modes' own amplitudes
+    return granrs.Scene.builtin("paper").with_values(
         {
             "name": NAME,
             "output.field": True,

@@ -9,7 +9,7 @@ V0 = 1, at the centre of the 200 x 200 membrane, c = 1, 128 x 128 mode
 counts, t_end = 150) plus a second, identical dimer at rest at
 (100 + d, 100). A granrs.sweep over ``chains.1.at`` (d = 10 ... 90) and
 ``boundary.foundation`` (the reference k_f = 0.001, and 0 for comparison):
-18 runs of ~3 s, in parallel on all cores (~30 s on 2 cores).
+18 runs in parallel on all cores (~9 s on 2 idle cores).
 
 Writes: sweep/ (each point's tables and the sweep's summary.parquet),
 arrivals.parquet and received.parquet (one row per point),

@@ -199,6 +199,20 @@ def test_fk_ridge_on_the_dispersion_curve(impulse_result):
     assert w_peak.min() > math.sqrt(FOUNDATION / DENSITY) - d_omega
 
 
+def test_fk_leaves_out_a_last_snapshot_off_the_grid():
+    # t_end = 1.23 is not on the grid of snapshots every 0.05: the run's end
+    # is recorded anyway (t = 1.23 after 1.20); the f-k spectrum drops it
+    # and keeps the uniform 0.05 grid (the reference scene's presets end
+    # off their grid, which made examples/scattering_spectra.py fail)
+    scene = impulse_scene([MODES + 1, 5]).with_values({"t_end": 1.23})
+    res = granrs.simulate(scene)
+    t = res.field["t"].unique().sort().to_numpy()
+    assert t[-1] == pytest.approx(1.23) and t[-2] == pytest.approx(1.20)
+    kappa, omega, power = spectra.fk_spectrum(res, line="x")
+    assert omega.size == t.size - 1
+    assert omega[1] - omega[0] == pytest.approx(2 * np.pi / ((t.size - 1) * 0.05), rel=1e-9)
+
+
 def test_fk_along_y_axes(impulse_result):
     # The recorded grid has only 5 points in y (the x-line is the physics
     # test); here only the shape and the axes of a y-line are checked.

@@ -101,6 +101,17 @@ def _spacing(s: np.ndarray, name: str) -> float:
     return step
 
 
+def _on_grid(t: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The snapshots without a last one off the grid of the others (the
+    run's end, recorded whatever its time)."""
+    if t.size >= 4:
+        ds = np.diff(t[:-1])
+        step = float(ds.mean())
+        if np.allclose(ds, step, rtol=1e-6, atol=0.0) and not math.isclose(t[-1] - t[-2], step, rel_tol=1e-6):
+            return t[:-1], W[:-1]
+    return t, W
+
+
 def _odd_extension(a: np.ndarray, axis: int) -> np.ndarray:
     """``[a_0, ..., a_{N-1}, -a_{N-2}, ..., -a_1]`` along ``axis``: one period
     (2 (N - 1) samples) of the antisymmetric continuation about both ends."""
@@ -230,8 +241,13 @@ def fk_spectrum(
     ``[w]^2 [length] [time]``. ``fold=True`` sums the four quadrants onto
     ``kappa, omega >= 0`` (the travel direction is then lost). The field is
     real, so ``power(kappa, omega) = power(-kappa, -omega)`` always.
+
+    A run records its last state at ``t_end`` whether or not it falls on the
+    snapshot grid (``field_every`` steps); a last snapshot off the grid is
+    left out, so that the time axis is uniform.
     """
     t, x, y, W = field_array(result)
+    t, W = _on_grid(t, W)
     if through is None:
         through = _contact_point(result)
     if line == "x":
