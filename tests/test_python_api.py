@@ -498,3 +498,31 @@ def test_sweep_grid_and_an_invalid_point() -> None:
     assert table.columns[-2:] == ["status", "error"]
     assert table["e_in"][1] == pytest.approx(4 * table["e_in"][0])
     assert table["e_in"][2] is None
+
+
+def test_core_tables_cross_by_the_arrow_stream_interface():
+    # The core hands its tables over as granrs._core.ArrowTable, which
+    # polars and pyarrow read through __arrow_c_stream__; a capsule never
+    # read is released when dropped (no leak, no crash), and a table can be
+    # read any number of times.
+    import gc
+
+    import pyarrow as pa
+
+    from granrs import _core
+
+    tables, _ = _core.simulate(json.dumps(granrs.Scene.builtin("wall").to_dict()))
+    energy = tables["energy"]
+    assert isinstance(energy, _core.ArrowTable)
+    assert len(energy) == energy.num_rows > 0
+    assert energy.column_names[0] == "t"
+    first = pa.table(energy)
+    assert first.num_rows == energy.num_rows and first.column_names == energy.column_names
+    frame = pl.DataFrame(energy)
+    assert frame.shape == (energy.num_rows, len(energy.column_names))
+    assert frame["t"].to_list() == first["t"].to_pylist()
+    for _ in range(3):
+        capsule = energy.__arrow_c_stream__()
+        del capsule
+    gc.collect()
+    assert pa.table(energy).equals(first)

@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, Literal, final
 
 __all__ = [
+    "ArrowTable",
     "RunError",
     "Run",
     "SceneError",
@@ -144,6 +145,25 @@ def start_run(
 ) -> Run:
     """Start a streamed run on its own thread (see :class:`Run`);
     ``checkpoint`` continues one. Raises SceneError."""
+@final
+class ArrowTable:
+    """An Arrow table of the core: record batches of one schema, taken
+    zero-copy by polars (``pl.DataFrame(t)``) and pyarrow (``pa.table(t)``)
+    through the Arrow PyCapsule interface."""
+
+    def __arrow_c_stream__(self, requested_schema: object | None = None) -> object:
+        """The table as an Arrow C stream in a PyCapsule ("arrow_array_stream")."""
+
+    @property
+    def num_rows(self) -> int:
+        """Rows over every batch."""
+
+    @property
+    def column_names(self) -> list[str]:
+        """The column names, in order."""
+
+    def __len__(self) -> int: ...
+
 @final
 class Run:
     """A streamed run in progress: its rows, checkpoints and end arrive

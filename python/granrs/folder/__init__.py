@@ -64,7 +64,7 @@ through :func:`granrs.solve.simulate_stream` (which drives
 * ``sink`` is ``folder.sink()`` (:class:`StreamSink`); it is called
   ``sink.batch(table, batch)`` with the rows of ``table`` (``energy``,
   ``interface``, ``granules``, ``field``) in order, each ``batch`` an
-  Arrow record batch (``__arrow_c_array__``, e.g. pyo3-arrow's), holding
+  Arrow record batch (``__arrow_c_array__``), holding
   the GIL only for the call; and ``sink.checkpoint(blob)`` with ``bytes``
   once every batch before that state has been handed over;
 * ``checkpoint`` is a blob from an earlier ``sink.checkpoint``: the core

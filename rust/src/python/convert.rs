@@ -6,13 +6,13 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Arc;
 
+use super::arrow::ArrowTable;
 use arrow_array::{ArrayRef, Float64Array, Int32Array, Int64Array, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use pyo3_arrow::PyTable;
 use serde_json::Value;
 
 use crate::error::{Error, RunError as CoreRunError};
@@ -139,10 +139,10 @@ pub(crate) fn table_batch(t: Table, point: Option<i64>) -> PyResult<RecordBatch>
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
-fn table_to_arrow(t: Table) -> PyResult<PyTable> {
+fn table_to_arrow(t: Table) -> PyResult<ArrowTable> {
     let batch = table_batch(t, None)?;
     let schema = batch.schema();
-    PyTable::try_new(vec![batch], schema)
+    ArrowTable::try_new(vec![batch], schema)
 }
 
 /// {table name: Arrow table}.

@@ -1,10 +1,12 @@
 //! The Python extension module `granrs._core` (PyO3): JSON scenes in,
 //! Arrow tables and a summary dict out. This file only registers what the
-//! others define: `convert` (errors, JSON and Arrow across the boundary),
+//! others define: `arrow` (the Arrow table class handed to Python),
+//! `convert` (errors, JSON and Arrow across the boundary),
 //! `watch` (cancellation and progress shared with a run's thread), `runs`
 //! (the blocking calls), `stream` (a streamed run) and `sweep` (a sweep's
 //! points in batches).
 
+mod arrow;
 mod convert;
 mod runs;
 mod stream;
@@ -37,6 +39,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::sweep_chunk, m)?)?;
     m.add_function(wrap_pyfunction!(stream::start_run, m)?)?;
     m.add_class::<stream::Run>()?;
+    m.add_class::<arrow::ArrowTable>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -7,6 +7,7 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
+use super::arrow::ArrowTable;
 use arrow_array::builder::{
     BooleanBuilder, Float64Builder, Int64Builder, ListBuilder, StringBuilder,
 };
@@ -15,7 +16,6 @@ use arrow_schema::{Field, Schema};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use pyo3_arrow::PyTable;
 use serde_json::Value;
 
 use super::convert::{guard, table_batch, to_py_err};
@@ -162,12 +162,12 @@ pub(super) fn sweep_chunk<'py>(
         let list = PyList::empty(py);
         for batches in groups {
             let schema = batches[0].schema();
-            list.append(PyTable::try_new(batches, schema)?.into_pyobject(py)?)?;
+            list.append(ArrowTable::try_new(batches, schema)?.into_pyobject(py)?)?;
         }
         d.set_item(name, list)?;
     }
     let schema = summary.schema();
-    let summary = PyTable::try_new(vec![summary], schema)?;
+    let summary = ArrowTable::try_new(vec![summary], schema)?;
     Ok((summary.into_pyobject(py)?, d)
         .into_pyobject(py)?
         .into_any())
