@@ -50,15 +50,20 @@ on a 20-granule dimer on a wall (t_end = 20, splitting at dt = 0.01):
 
 ``--skip-cli`` and ``--skip-dask`` leave those parts out.
 
-Measured with ``--scale --wait-idle 15`` on the 2-core machine while other
-work kept its load average at 9 (the sweep's process got about 0.45 of a
-core whatever its worker count, so the speedups below measure the load,
-not the sweep): 4000 points in memory, 1 worker, 4.04 s for 2.67 s of core
-time (1.51x), 2 workers 1.26x faster; into a folder, 1.48x core, 35 files;
-``granrs sweep --out`` of 10^5 points 84.7 s for 123.1 s of core time
-(1.38x core time / 2 cores), 35 files, peak RSS 397 MB; killed with 16 of
-32 chunks written and run again: 0 points lost, 0 twice; dask LocalCluster,
-10^4 points: 1 worker 12.09 s, 2 workers 11.59 s (1.04x).
+Measured with ``--scale --wait-idle 15`` on the idle 2-core machine
+(2026-12-22, after the sweep typed its swept values once per grid): 4000
+points in memory, 1 worker, 1.76 s for 1.27 s of core time (1.39x; 0.32 ms
+a point), 2 workers 2.54x faster (the 1-worker sweep runs first and pays
+the process's warm-up: run alone after a warm-up it is 1.31-1.35x); into a
+folder, 1.44x core, 35 files; ``granrs sweep --out`` of 10^5 points 17.4 s
+for 24.5 s of core time (1.42x core time / 2 cores), 35 files, peak RSS
+394 MB; killed with 16 of 32 chunks written and run again: 0 points lost,
+0 twice; dask LocalCluster, 10^4 points: 1 worker 3.38 s, 2 workers 1.93 s
+(1.76x). What is left above the core time is the core's own work around
+each point (parse 7 us, compile 2 us, setup and tables 13 us, summary
+11 us against ~250 us of stepping, measured by a timed loop over
+``Scene::from_value``, ``compile``, ``run`` and ``metrics::summarize``) and
+~3% of Python per chunk.
 """
 
 from __future__ import annotations
