@@ -134,13 +134,14 @@ fn nanmax(x: &[f64]) -> Option<f64> {
 }
 
 /// The summary of one run (`granrs.metrics.summarize`).
-pub fn summarize(out: &Output) -> Summary {
-    let mut s = Summary::new(
-        out.stats
-            .iter()
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect(),
-    );
+pub fn summarize(out: Output) -> (Summary, Vec<Table>) {
+    let Output { tables, stats } = out;
+    // the run's statistics move in: a sweep point's summary copies nothing
+    let mut s = Summary::new(stats.into_iter().collect());
+    let out = Output {
+        tables,
+        stats: serde_json::Map::new(),
+    };
     let e_in = finite(s.get("e_in").and_then(Value::as_f64));
     let energy = out.table("energy").filter(|t| t.num_rows() > 0);
     if let Some(energy) = energy {
@@ -176,7 +177,7 @@ pub fn summarize(out: &Output) -> Summary {
             s.set(key, Value::Null);
         }
     }
-    s
+    (s, out.tables)
 }
 
 /// The energy at the last recorded row as fractions of `e_in`

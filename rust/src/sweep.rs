@@ -273,8 +273,8 @@ pub fn run_points(
                         .map_err(Error::Scene)
                         .and_then(|scene| run(&scene))
                         .map(|out| {
-                            let summary = summarize(&out);
-                            let tables = out.tables.into_iter().filter(|t| keep(t.name)).collect();
+                            let (summary, tables) = summarize(out);
+                            let tables = tables.into_iter().filter(|t| keep(t.name)).collect();
                             (summary, tables)
                         });
                     (dropped, outcome)

@@ -62,8 +62,10 @@ def _with_swept(frame: pl.DataFrame, grid: Grid) -> pl.DataFrame:
     name, e.g. ``t_end``), the summary fields, ``status`` and ``error``."""
     points = frame[POINT_COLUMN].to_numpy()
     swept = grid.columns(points)
-    rest = [c for c in frame.columns if c != POINT_COLUMN and c not in grid.keys]
-    return pl.DataFrame([frame[POINT_COLUMN].cast(pl.Int64), *swept]).hstack(frame.select(rest))
+    gone = [POINT_COLUMN, *(k for k in grid.keys if k in frame.columns)]
+    # drop, not select: selecting the ~60 summary columns by name parsed an
+    # expression for each, a third of the Python left in a chunk
+    return pl.DataFrame([frame[POINT_COLUMN].cast(pl.Int64), *swept]).hstack(frame.drop(gone))
 
 
 def failed_chunk(grid: Grid, chunk: Chunk, err: BaseException) -> pl.DataFrame:
