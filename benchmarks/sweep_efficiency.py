@@ -59,7 +59,11 @@ folder, 1.44x core, 35 files; ``granrs sweep --out`` of 10^5 points 17.4 s
 for 24.5 s of core time (1.42x core time / 2 cores), 35 files, peak RSS
 394 MB; killed with 16 of 32 chunks written and run again: 0 points lost,
 0 twice; dask LocalCluster, 10^4 points: 1 worker 3.38 s, 2 workers 1.93 s
-(1.76x). What is left above the core time is the core's own work around
+(1.76x). Run again after a point's statistics moved into its summary and
+the chunk's columns were dropped rather than selected (same day, idle):
+1 worker 1.36x (0.23 ms a point), 2 workers 1.78x faster, folder 1.43x,
+``granrs sweep --out`` 1.39x, LocalCluster 2.12x - the 1 -> 2 speedups
+scatter by +-0.4 between runs. What is left above the core time is the core's own work around
 each point (parse 7 us, compile 2 us, setup and tables 13 us, summary
 11 us against ~250 us of stepping, measured by a timed loop over
 ``Scene::from_value``, ``compile``, ``run`` and ``metrics::summarize``) and
