@@ -7,6 +7,7 @@ from __future__ import annotations
 import _thread
 import io
 import json
+import signal
 import threading
 import time
 from typing import Any
@@ -149,13 +150,39 @@ def test_a_progress_callable_that_raises_stops_the_run() -> None:
 @pytest.mark.parametrize("with_bar", [False, True])
 def test_ctrl_c_stops_an_in_memory_run(with_bar: bool) -> None:
     calls: list[tuple[int, int]] = []
-    timer = threading.Timer(0.3, _thread.interrupt_main)  # as SIGINT would
+    returned = threading.Event()
+    fired: list[float] = []
+
+    def press_ctrl_c() -> None:
+        # As SIGINT would. Python may spend one on a finaliser that runs
+        # between the core's polls (it reports it as ignored), so keep
+        # pressing, as a user would, until the call returns.
+        while not returned.wait(0.3):
+            fired.append(time.monotonic())
+            _thread.interrupt_main()
+
+    # about a minute of stepping: if every press were lost the test fails
+    # instead of hanging the suite
+    scene = long_scene(6e6, 10**6)
+    raised: list[bool] = []
+
+    def once(signum: int, frame: Any) -> None:
+        # a press that lands after the call has returned must not stop pytest
+        if not raised:
+            raised.append(True)
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, once)
+    presser = threading.Thread(target=press_ctrl_c, daemon=True)
     start = time.monotonic()
-    timer.start()
+    presser.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            _core.simulate(long_scene(1e8, 10**7), (lambda d, n: calls.append((d, n))) if with_bar else None)
+            _core.simulate(scene, (lambda d, n: calls.append((d, n))) if with_bar else None)
     finally:
-        timer.cancel()
+        returned.set()
+        presser.join()
+        signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - start < 30.0
+    assert fired and fired[0] - start < 1.0
     assert bool(calls) == with_bar
