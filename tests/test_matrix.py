@@ -169,13 +169,24 @@ def test_every_cell_runs_or_is_refused_as_documented(representation: str) -> Non
     assert not wrong, "\n".join(wrong)
 
 
-def test_a_response_boundary_takes_damping_ratio_through_the_modal_kernel() -> None:
-    # the exact kernel refuses a per-frequency damping (its table cell); the
-    # kernel summed from the same modes takes it
-    s = cell_scene("damping_ratio", "iterative", "response")
-    s["boundary"].update(kernel="modes", modes=[8, 8])
-    res = granrs.simulate(s, progress=False)
-    assert res.summary["energy_error"] < ENERGY_BOUND
+@pytest.mark.parametrize("feature", ["damping_ratio", "rayleigh"])
+def test_a_response_boundary_takes_per_frequency_damping_through_the_modal_kernel(feature: str) -> None:
+    # its kernel left open, the response sums it from the modes, which take
+    # any damping: the chain moves as in the modal run of the same modes
+    # (its reflected fraction to rounding), and the boundary's column holds
+    # what it absorbed, the modal run's stored plus dissipated energy (the
+    # latter a trapezoid sum, O(dt^2))
+    s = cell_scene(feature, "iterative", "response")
+    s["boundary"]["modes"] = [8, 8]
+    s["t_end"] = 20.0
+    res = granrs.simulate(s, progress=False).summary
+    assert "summed from modes" in res["representation_choice"]
+    modal = granrs.simulate({**cell_scene(feature, "iterative", "modes"), "t_end": 20.0}, progress=False).summary
+    assert modal["representation_choice"] is None
+    assert abs(res["reflected_fraction"] - modal["reflected_fraction"]) < 1e-12
+    absorbed = modal["transmitted_fraction"] + modal["e_dissipated_boundary_end"] / modal["e_in"]
+    assert abs(res["transmitted_fraction"] - absorbed) < 1e-7  # 4.4e-8 measured at dt 0.02
+    assert abs(res["transmitted_fraction"] - modal["transmitted_fraction"]) > 1e-2  # the damping matters
 
 
 def matrix_markdown() -> str:

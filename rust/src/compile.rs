@@ -12,8 +12,8 @@ use crate::medium::{self, Geometry, Medium, Part};
 use crate::model::{BoundaryModel, ChainModel, Model, OutputPlan, ResponseBoundary};
 use crate::precompression::{modal_static, static_energy, static_overlap};
 use crate::scene::{
-    default_load, Accuracy, BoundaryKind, BoundarySpec, Flexible, Load, Representation, Scene,
-    Units, MAX_MODES,
+    default_load, Accuracy, BoundaryKind, BoundarySpec, Flexible, KernelSource, Load,
+    Representation, Scene, Units, MAX_MODES,
 };
 use crate::solver::Solver;
 use crate::units::UnitScale;
@@ -543,10 +543,19 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         patch_radius: patch,
         load,
         warnings,
-        representation_choice: scene
-            .boundary
-            .flexible()
-            .and_then(|f| f.chosen.as_ref().map(|c| c.1.clone())),
+        representation_choice: scene.boundary.flexible().and_then(|f| {
+            let kernel =
+                (f.kernel.is_none() && f.kernel() == Some(KernelSource::Modes)).then(|| {
+                    format!(
+                        "the kernel summed from modes: the exact kernel does not take {}",
+                        f.modal_kernel_needed().unwrap_or("this damping")
+                    )
+                });
+            match (f.chosen.as_ref().map(|c| c.1.clone()), kernel) {
+                (Some(c), Some(k)) => Some(format!("{c}; {k}")),
+                (c, k) => c.or(k),
+            }
+        }),
         damping,
         drives,
         e_static,

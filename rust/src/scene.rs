@@ -198,9 +198,43 @@ impl Flexible {
             .or(self.chosen.as_ref().map(|c| c.0))
             .unwrap_or_default()
     }
-    /// The kernel of a response boundary (None: a modal one).
+    /// The kernel of a response boundary (None: a modal one): the scene's,
+    /// else the exact one unless the boundary's damping needs the modal
+    /// kernel (`modal_kernel_needed`).
     pub fn kernel(&self) -> Option<KernelSource> {
-        (self.representation() == Representation::Response).then(|| self.kernel.unwrap_or_default())
+        (self.representation() == Representation::Response).then(|| {
+            self.kernel
+                .unwrap_or_else(|| match self.modal_kernel_needed() {
+                    Some(_) => KernelSource::Modes,
+                    None => KernelSource::Exact,
+                })
+        })
+    }
+    /// The damping key the exact kernel cannot take on this boundary, when
+    /// a mode set could (a bounded one): a rate per frequency (a damping
+    /// ratio, Rayleigh's beta), or any damping of a plate, whose exact
+    /// kernel is undamped. Such a response boundary, its kernel left open,
+    /// sums its kernel from modes, which take any.
+    pub fn modal_kernel_needed(&self) -> Option<&'static str> {
+        if self.is_unbounded() {
+            return None;
+        }
+        let key = self.damping_key()?;
+        // a plate is the flexible boundary with a bending stiffness
+        if self.bending_stiffness.is_some() {
+            return Some(key);
+        }
+        if self.damping_ratio.is_some_and(|z| z > 0.0) {
+            Some("boundary.damping_ratio")
+        } else if self
+            .rayleigh
+            .as_deref()
+            .is_some_and(|r| r.get(1).is_some_and(|&x| x > 0.0))
+        {
+            Some("boundary.rayleigh")
+        } else {
+            None
+        }
     }
     pub fn is_unbounded(&self) -> bool {
         self.unbounded == Some(true)
@@ -662,6 +696,15 @@ impl Scene {
         if method_given || mode_keys {
             return;
         }
+        if let (None, Some(key)) = (f.kernel, f.modal_kernel_needed()) {
+            // a kernel summed from modes truncates as the modes do, and the
+            // modal path has the high-order methods
+            f.chosen = Some((
+                Representation::Modes,
+                format!("modes: the exact response kernel does not take {key} (a kernel summed from modes would truncate as the modes do)"),
+            ));
+            return;
+        }
         f.chosen = Some((
             Representation::Response,
             "the exact boundary: its contact responses, no mode truncation".into(),
@@ -808,16 +851,23 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
             } else {
                 None
             };
+            // a bounded boundary reaches here only with kernel = "exact"
+            // given: left open, its kernel is summed from modes
+            let instead = if b.is_unbounded() {
+                "an unbounded boundary has no mode set to take it: bound it (boundary.size) or leave the damping out"
+            } else {
+                "leave boundary.kernel out or set it to \"modes\" (a kernel summed from modes takes any damping), or use boundary.representation = \"modes\""
+            };
             if kind == BoundaryKind::Plate {
                 return Err(SceneError::new(
                     key,
-                    "the exact plate kernel is undamped: a damped plate takes boundary.kernel = \"modes\" or boundary.representation = \"modes\" (docs/model.md, Boundary dissipation)",
+                    format!("the exact plate kernel is undamped: {instead} (docs/model.md, Boundary dissipation)"),
                 ));
             }
             if let Some(key) = per_frequency {
                 return Err(SceneError::new(
                     key,
-                    "damps each mode at a rate of its own frequency, which the exact kernel cannot (it takes a uniform rate: foundation_damping, rayleigh = [alpha, 0]): use boundary.kernel = \"modes\" (docs/model.md, Boundary dissipation)",
+                    format!("damps each mode at a rate of its own frequency, which the exact kernel cannot (it takes a uniform rate: foundation_damping, rayleigh = [alpha, 0]): {instead} (docs/model.md, Boundary dissipation)"),
                 ));
             }
         }
@@ -1204,27 +1254,6 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
                 format!("= \"{}\": the graded event mesh takes steps of every length, and a response boundary's kernel exists only at one uniform step; use boundary.representation = \"modes\" with this method, or leave solver.method out (a response boundary is stepped by the iterative scheme)", m.name()),
             )
             .with_allowed("\"iterative\""));
-        }
-        if m.is_graded() {
-            // drives (the mesh lands on their kinks) and precompression run;
-            // a Hunt-Crossley force depends on the velocity, which the
-            // compositions' kicks hold fixed, and it is clipped at F = 0
-            // while the overlap is positive, an event the mesh does not
-            // land on: the order would fall to ~2 (docs/numerics.md, The
-            // feature matrix)
-            if let Some(i) = scene.chains.iter().position(|c| c.common().is_damped()) {
-                let c = scene.chains[i].common();
-                let key = if c.restitution.is_some() {
-                    format!("chains.{i}.restitution")
-                } else {
-                    format!("chains.{i}.damping")
-                };
-                return Err(SceneError::new(
-                    key,
-                    format!("contact damping does not run with solver.method = \"{}\": the graded event mesh holds each kick's velocity fixed and does not land where a Hunt-Crossley force reaches zero, so its order would be lost; use \"splitting4\", \"adaptive\" (step doubling on splitting4), \"splitting\" or \"iterative\"", m.name()),
-                )
-                .with_allowed("\"splitting\", \"splitting4\", \"iterative\", \"adaptive\""));
-            }
         }
         if scene.is_response() && m != Method::Iterative {
             return Err(SceneError::new(

@@ -313,7 +313,7 @@ pub const KEYS: &[Key] = &[
         "contact responses in closed form (infinite medium plus the edge images that return before t_end), or summed from the mode set a modal run would keep; representation = \"response\" only",
     )
     .kinds(FLEXIBLE)
-    .default("\"exact\""),
+    .default("\"exact\", or \"modes\" when the boundary is damped per frequency (damping_ratio, rayleigh beta > 0) or is a damped plate (the summary's representation_choice says so)"),
     key(
         B,
         "unbounded",
@@ -342,7 +342,7 @@ pub const KEYS: &[Key] = &[
         B,
         "damping_ratio",
         Ty::Float(NONNEGATIVE),
-        "modal damping ratio zeta of every mode, q'' + 2 zeta w q' + w^2 q = f/M; added to rayleigh and foundation_damping (docs/model.md, Boundary dissipation); the modal representation, or a response with kernel = \"modes\" (the exact kernel takes a uniform rate only)",
+        "modal damping ratio zeta of every mode, q'' + 2 zeta w q' + w^2 q = f/M; added to rayleigh and foundation_damping (docs/model.md, Boundary dissipation); on a response boundary its kernel, left open, is summed from modes (the exact kernel takes a uniform rate only)",
     )
     .kinds(FLEXIBLE)
     .default("0 (undamped)"),
@@ -350,7 +350,7 @@ pub const KEYS: &[Key] = &[
         B,
         "rayleigh",
         Ty::Floats(NONNEGATIVE),
-        "[alpha, beta]: Rayleigh damping, zeta_n = alpha/(2 w_n) + beta w_n/2 (mass- and stiffness-proportional); beta > 0 needs the modal representation or kernel = \"modes\" (alpha is a uniform rate, which the exact kernel takes)",
+        "[alpha, beta]: Rayleigh damping, zeta_n = alpha/(2 w_n) + beta w_n/2 (mass- and stiffness-proportional); beta > 0 on a response boundary sums its kernel, left open, from modes (alpha is a uniform rate, which the exact kernel takes)",
     )
     .kinds(FLEXIBLE)
     .unit("1/s, s")

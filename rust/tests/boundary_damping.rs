@@ -507,3 +507,50 @@ fn the_exact_kernel_takes_a_uniform_damping() {
         .expect_err("damping_ratio with the exact kernel");
     assert_eq!(err.key, "boundary.damping_ratio", "{err}");
 }
+
+/// A response boundary whose kernel is left open takes a damping the exact
+/// kernel cannot (a ratio per mode, Rayleigh's beta; any damping of a
+/// plate) by summing its kernel from modes, and says so; an unbounded one
+/// has no modes and refuses it under the damping key; a preset with the
+/// representation open keeps such a boundary on its modes.
+#[test]
+fn a_response_boundary_left_open_sums_a_damped_kernel_from_modes() {
+    let response = |damping: &str, extra: &[(&str, &str, &str)]| {
+        let mut edits = vec![("boundary", "representation", "\"response\"")];
+        edits.extend_from_slice(extra);
+        edit(&damped_membrane(damping, "iterative", 0.02, ""), &edits)
+    };
+    for damping in ["damping_ratio = 0.05", "rayleigh = [0.0, 0.5]"] {
+        let (model, _) =
+            granrs::compile(&granrs::Scene::from_toml_str(&response(damping, &[])).unwrap())
+                .unwrap_or_else(|e| panic!("{damping}: {e}"));
+        assert_eq!(model.boundary.kind_name(), "response", "{damping}");
+        let why = model.representation_choice.unwrap_or_default();
+        assert!(why.contains("summed from modes"), "{damping}: {why}");
+        // with a uniform rate only, the kernel stays exact and says nothing
+        let uniform = response("foundation_damping = 0.02", &[]).replace("modes = [16, 16]\n", "");
+        let (model, _) = granrs::compile(&granrs::Scene::from_toml_str(&uniform).unwrap()).unwrap();
+        assert_eq!(model.representation_choice, None);
+    }
+    let unbounded = response("damping_ratio = 0.05", &[("boundary", "unbounded", "true")])
+        .replace("size = [40.0, 40.0]\n", "")
+        .replace("modes = [16, 16]\n", "");
+    let err = granrs::Scene::from_toml_str(&unbounded)
+        .and_then(|s| granrs::compile(&s).map(|_| ()))
+        .expect_err("an unbounded boundary has no modes to damp");
+    assert_eq!(err.key, "boundary.damping_ratio", "{err}");
+    assert!(err.message.contains("unbounded"), "{err}");
+    let preset = edit(
+        &damped_membrane("damping_ratio = 0.05", "iterative", 0.02, "")
+            .replace("modes = [16, 16]\n", "")
+            .replace(
+                "method = \"iterative\"\ndt = 0.02\n",
+                "accuracy = \"fast\"\n",
+            ),
+        &[],
+    );
+    let (model, _) = granrs::compile(&granrs::Scene::from_toml_str(&preset).unwrap()).unwrap();
+    assert_eq!(model.boundary.kind_name(), "modal");
+    let why = model.representation_choice.unwrap_or_default();
+    assert!(why.contains("boundary.damping_ratio"), "{why}");
+}

@@ -234,11 +234,16 @@ granules = true
     x
 }
 
-/// Drives and precompression on the graded mesh: the kicks take the drive
-/// at their own time (time drifted as a coordinate) and the mesh lands on
-/// the drive's kinks (a pulse's end, a table's points), so the orders hold,
+/// Drives, precompression and contact damping on the graded mesh: the
+/// kicks take the drive at their own time (time drifted as a coordinate),
+/// the mesh lands on the drive's kinks (a pulse's end, a table's points),
+/// and a damped contact's kick is the exact flow of its Hunt-Crossley
+/// force at fixed positions (`Damping::kick`), so the orders hold,
 /// measured by self-convergence of the final state against graded6 at
-/// dt = 0.01 (a kink stepped across would leave O(h^2)).
+/// dt = 0.01 (a kink stepped across, or a kick at a predicted speed,
+/// would leave O(h^2)). The damped reference is checked against an
+/// independent one: iterative (velocity Verlet) at dt = 1e-3 and 5e-4,
+/// Richardson-extrapolated.
 #[test]
 fn drives_and_precompression_keep_the_graded_orders() {
     for (what, chain) in [
@@ -248,8 +253,26 @@ fn drives_and_precompression_keep_the_graded_orders() {
             "force_table = [[0.0, 0.0], [1.0, 0.5], [2.5, 0.2], [4.0, 0.0]]",
         ),
         ("precompression", "velocity = 1.0\nprecompression = 0.05"),
+        (
+            "restitution",
+            "velocity = 1.0\nrestitution = 0.8\nrestitution_speed = 1.0",
+        ),
     ] {
         let reference = membrane_final(chain, "graded6", 0.01);
+        if what == "restitution" {
+            let (a, b) = (
+                membrane_final(chain, "iterative", 1e-3),
+                membrane_final(chain, "iterative", 5e-4),
+            );
+            let off = reference
+                .iter()
+                .zip(a.iter().zip(&b))
+                .fold(0.0f64, |m, (r, (a, b))| {
+                    m.max((r - (b + (b - a) / 3.0)).abs())
+                });
+            println!("graded6 restitution against extrapolated iterative: {off:.2e}");
+            assert!(off < 1e-8, "{off}");
+        }
         for (method, dts, min) in [
             ("graded4", [0.16, 0.08, 0.04], 3.6),
             ("graded6", [0.16, 0.08, 0.04], 5.3),

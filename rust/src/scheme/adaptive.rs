@@ -327,9 +327,13 @@ impl GradedAdaptive {
         })
     }
 
-    /// The graded mesh is built for elastic contacts and an impulsive
-    /// start: scenes with contact damping or a drive (pulse, force table,
-    /// precompression) keep the `splitting4` controller (`Adaptive`).
+    /// Scenes with contact damping or a drive (pulse, force table,
+    /// precompression) keep the `splitting4` controller (`Adaptive`): on
+    /// the graded controller a damped run's state is closer (1.9e-13
+    /// against 3e-8 at tolerance 1e-11, docs/numerics.md) but its energy
+    /// balance is the trapezoid sum of the dissipated power at its few
+    /// long steps (3.8e-5), and a pulse's runs were further off
+    /// (8e-6 at 1e-10).
     pub fn takes(model: &Model) -> bool {
         model.damping.is_none() && model.drives.is_none()
     }

@@ -23,7 +23,20 @@ pub struct Damping {
     contacts: Vec<(usize, f64, bool)>,
     /// (tau/2) a of the stage's opening kick, per granule.
     dv: Vec<f64>,
+    /// The exact kick's scratch (`kick`), per granule: the contact force's
+    /// velocity coefficient, the force at the kick's start, the series term
+    /// and its image.
+    gamma: Vec<f64>,
+    force: Vec<f64>,
+    term: Vec<f64>,
+    image: Vec<f64>,
 }
+
+/// A term of the exact kick's series below this fraction of the largest
+/// speed ends it (round-off level); the cap is never reached in practice
+/// (kappa |A| is a small fraction for any step the guards accept).
+const SERIES_TOL: f64 = 1e-17;
+const SERIES_MAX: usize = 60;
 
 impl Damping {
     pub fn new(model: &Model) -> Option<Damping> {
@@ -37,10 +50,104 @@ impl Damping {
                 }
             }
         }
+        let n = model.granules() + 1;
         Some(Damping {
             contacts,
-            dv: vec![0.0; model.granules() + 1],
+            dv: vec![0.0; n],
+            gamma: vec![0.0; n],
+            force: vec![0.0; n],
+            term: vec![0.0; n],
+            image: vec![0.0; n],
         })
+    }
+
+    /// The damped contacts' elastic forces k d^(3/2) back into the state,
+    /// from the overlaps it holds (a step's end left the Hunt-Crossley ones
+    /// there, for its records).
+    pub fn elastic(&self, model: &Model, s: &mut State) {
+        for &(g, _, _) in &self.contacts {
+            let d = s.d[g];
+            s.f[g] = if d > 0.0 {
+                model.k[g] * d * d.sqrt()
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The exact flow for a time `kappa` (negative in a backward stage) of
+    /// the velocities at fixed positions, v' = (F_left - F_right + drive)
+    /// / m, with each damped contact's Hunt-Crossley force F = f_el (1 +
+    /// 3/2 alpha d'), the elastic forces `f_el` those in the state. F is
+    /// affine in v, v' = y0 + A (v - v0), so the flow is v0 + sum_k
+    /// kappa^(k+1) / (k+1)! A^k y0: a kick the composition methods can
+    /// take as one of their two exact sub-flows, so that they keep their
+    /// order (docs/numerics.md, Graded event mesh). A contact whose force
+    /// the law clips to zero at the kick's start is held at zero through
+    /// it. Allocation-free; `ext` the drive force on each chain's granule 0.
+    pub fn kick(&mut self, model: &Model, s: &mut State, kappa: f64, ext: &[f64]) {
+        let n = model.granules();
+        self.gamma[..n].fill(0.0);
+        self.force[..n].copy_from_slice(&s.f[..n]);
+        for &(g, alpha, boundary) in &self.contacts {
+            let f_el = s.f[g];
+            if f_el > 0.0 {
+                let rate = if boundary {
+                    s.v[g]
+                } else {
+                    s.v[g] - s.v[g + 1]
+                };
+                let gamma = 1.5 * alpha * f_el;
+                if f_el + gamma * rate > 0.0 {
+                    self.gamma[g] = gamma;
+                    self.force[g] = f_el + gamma * rate;
+                } else {
+                    self.force[g] = 0.0;
+                }
+            }
+        }
+        // y0, the accelerations at the kick's start: the first term
+        let mut vmax = 0.0f64;
+        for (c, ch) in model.chains.iter().enumerate() {
+            let mut left = ext.get(c).copied().unwrap_or(0.0);
+            for g in ch.range() {
+                let a = (left - self.force[g]) * model.inv_mass[g];
+                left = self.force[g];
+                self.term[g] = kappa * a;
+                s.v[g] += self.term[g];
+                vmax = vmax.max(s.v[g].abs());
+            }
+        }
+        if self.contacts.is_empty() {
+            return;
+        }
+        for k in 1..SERIES_MAX {
+            let scale = kappa / (k + 1) as f64;
+            let mut tmax = 0.0f64;
+            for ch in &model.chains {
+                let mut left = 0.0;
+                for g in ch.range() {
+                    let rate = if g == ch.last() {
+                        self.term[g]
+                    } else {
+                        self.term[g] - self.term[g + 1]
+                    };
+                    let p = self.gamma[g] * rate;
+                    self.image[g] = scale * (left - p) * model.inv_mass[g];
+                    left = p;
+                }
+            }
+            for ch in &model.chains {
+                for g in ch.range() {
+                    self.term[g] = self.image[g];
+                    s.v[g] += self.term[g];
+                    tmax = tmax.max(self.term[g].abs());
+                }
+            }
+            if tmax <= SERIES_TOL * vmax || tmax == 0.0 {
+                break;
+            }
+        }
     }
 
     /// Before a stage of step `tau`: the opening kick's (tau/2) a, from the

@@ -42,6 +42,11 @@ pub struct Scheme {
     n: u64,
     /// Contact damping on top of the elastic passes, when the model has it.
     damping: Option<damping::Damping>,
+    /// The kicks are the exact flows of the damped contact forces
+    /// (`Damping::kick`) rather than the elastic passes' kicks with a
+    /// predicted closing speed: the graded methods, whose order needs both
+    /// sub-flows exact.
+    exact_kicks: bool,
     /// Drive forces of the chains at the current stage boundary (scratch).
     ext: Vec<f64>,
 }
@@ -129,6 +134,7 @@ impl Scheme {
             t0: 0.0,
             n: 0,
             damping: damping::Damping::new(model),
+            exact_kicks: method.is_graded() && model.damping.is_some(),
             ext: vec![0.0; model.chains.len()],
         })
     }
@@ -263,13 +269,17 @@ impl Scheme {
             let mut t_kick = s.t;
             let mut result = Ok(());
             for (pass, &fraction) in drifts.iter().enumerate() {
-                let kick = pass.checked_sub(1).map(|i| kicks[i] * h);
+                let mut kick = pass.checked_sub(1).map(|i| kicks[i] * h);
                 let drift = match &self.kind {
                     Kind::Splitting(sp) => sp.tau(pass),
                     _ => fraction * h,
                 };
-                if kick.is_some() {
+                if let Some(kappa) = kick {
                     self.drive_at(model, t_kick);
+                    if let (true, Some(d)) = (self.exact_kicks, &mut self.damping) {
+                        d.kick(model, s, kappa, &self.ext);
+                        kick = None;
+                    }
                 }
                 self.chains.kick_drift(s, kick, drift, pass + 1 == passes);
                 t_kick += drift;
@@ -287,7 +297,7 @@ impl Scheme {
             self.dkd = Some((drifts, kicks));
             result?;
             self.drive_at(model, t_new);
-            self.chains.finish(s, 0.0);
+            self.close_damped(model, s, 0.0);
             self.close_boundary_power(s);
             return Ok(());
         }
@@ -300,6 +310,9 @@ impl Scheme {
         // stage boundaries in time, for the drive forces
         let mut t_stage = s.t;
         let extra = self.damping.is_some() || model.drives.is_some();
+        if let (true, Some(d)) = (self.exact_kicks, &self.damping) {
+            d.elastic(model, s);
+        }
         for stage in 0..stages {
             let tau = match &self.kind {
                 Kind::Verlet(f) => f[stage] * h,
@@ -308,16 +321,25 @@ impl Scheme {
             };
             if extra {
                 self.drive_at(model, t_stage);
-                if let Some(d) = &mut self.damping {
-                    d.open(model, s, tau, &self.ext);
-                }
             }
-            self.chains.stage(s, prev, tau, stage + 1 == stages);
+            match (self.exact_kicks, &mut self.damping) {
+                (true, Some(d)) => {
+                    // the previous stage's closing half kick and this
+                    // one's opening half, at the same positions: one flow
+                    d.kick(model, s, 0.5 * (prev.unwrap_or(0.0) + tau), &self.ext);
+                    self.chains.kick_drift(s, None, tau, stage + 1 == stages);
+                }
+                (false, Some(d)) => {
+                    d.open(model, s, tau, &self.ext);
+                    self.chains.stage(s, prev, tau, stage + 1 == stages);
+                }
+                (_, None) => self.chains.stage(s, prev, tau, stage + 1 == stages),
+            }
             match &mut self.kind {
                 Kind::Verlet(_) => self.chains.rigid_contacts(s),
                 kind => boundary_contacts(kind, model, s, stage)?,
             }
-            if let Some(d) = &self.damping {
+            if let (false, Some(d)) = (self.exact_kicks, &self.damping) {
                 d.apply(s);
             }
             prev = Some(tau);
@@ -326,12 +348,28 @@ impl Scheme {
         if extra {
             self.drive_at(model, t_new);
         }
-        self.chains.finish(s, prev.unwrap_or(0.0));
+        self.close_damped(model, s, prev.unwrap_or(0.0));
+        self.close_boundary_power(s);
+        Ok(())
+    }
+
+    /// The step's closing half kick of the last stage (of step `tau`; 0
+    /// for a drift-kick-drift step, which leaves none), the accelerations
+    /// and energies; with contact damping its forces at the end velocities
+    /// (what the records show) and the dissipated power.
+    fn close_damped(&mut self, model: &Model, s: &mut State, tau: f64) {
+        match (self.exact_kicks, &mut self.damping) {
+            (true, Some(d)) => {
+                d.kick(model, s, 0.5 * tau, &self.ext);
+                d.open(model, s, 0.0, &self.ext);
+                d.apply(s);
+                self.chains.finish(s, 0.0);
+            }
+            _ => self.chains.finish(s, tau),
+        }
         if let Some(d) = &self.damping {
             d.finish(model, s);
         }
-        self.close_boundary_power(s);
-        Ok(())
     }
 
     /// The damped boundary's power at the step's end into the state.
