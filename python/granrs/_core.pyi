@@ -9,6 +9,7 @@ from typing import Any, Literal, final
 
 __all__ = [
     "ArrowTable",
+    "assign_values",
     "RunError",
     "Run",
     "SceneError",
@@ -23,10 +24,13 @@ __all__ = [
     "sweep_check",
     "sweep_chunk",
     "sweep_point",
+    "METRICS",
     "__version__",
 ]
 
 __version__: str
+#: The summary rules' constants and key lists (granrs.metrics reads them).
+METRICS: dict[str, Any]
 
 class SceneError(ValueError):
     """A refused scene: ``key`` is the dotted key (``chains.0.at.1``),
@@ -52,6 +56,11 @@ def normalize_scene(scene_json: str) -> str:
 
     Raises SceneError.
     """
+
+def assign_values(given_json: str, reference_json: str, values_json: str) -> str:
+    """The given scene with dotted keys set (``values_json``: a list of
+    [key, value] pairs), as JSON; ``reference_json`` is its normalized form.
+    Raises SceneError naming the key."""
 
 def scene_to_toml(scene_json: str) -> str:
     """The TOML text of a scene."""

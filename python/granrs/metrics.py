@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import polars as pl
 
+from . import _core
+
 __all__ = [
     "ATTACHED_GAP_FACTOR",
     "BREATHER_LIFETIME_THRESHOLD",
@@ -34,61 +36,37 @@ __all__ = [
     "SUMMARY_KEYS",
 ]
 
+# The summary rules' constants and key lists are the core's (which builds a
+# batched sweep's summaries by the same rules): one home for both.
+_RULES: dict[str, Any] = _core.METRICS
+
 #: The primary pulse has gone when the breather energy first falls below
 #: this fraction of its peak (after the peak).
-PRIMARY_PULSE_FRACTION = 0.5
+PRIMARY_PULSE_FRACTION: float = _RULES["PRIMARY_PULSE_FRACTION"]
 
 #: The breather "lives" while its energy is at least this fraction of its
 #: post-primary peak.
-BREATHER_LIFETIME_THRESHOLD = 0.1
+BREATHER_LIFETIME_THRESHOLD: float = _RULES["BREATHER_LIFETIME_THRESHOLD"]
 
 #: The chain end counts as at the interface while the gap between the last
 #: granule and the boundary is at most this multiple of the largest
 #: interface overlap of the run (the compression scale of the impact).
-ATTACHED_GAP_FACTOR = 1.0
+ATTACHED_GAP_FACTOR: float = _RULES["ATTACHED_GAP_FACTOR"]
 
 #: The interface force counts as zero (contact open) at or below this
 #: fraction of its maximum over the run.
 CONTACT_ZERO_TOLERANCE = 1e-9
 
 #: Fewer samples after the primary pulse than this give no frequency.
-MIN_FREQUENCY_SAMPLES = 16
+MIN_FREQUENCY_SAMPLES: int = _RULES["MIN_FREQUENCY_SAMPLES"]
 
 #: A dominant frequency needs at least this many cycles in the signal.
-MIN_FREQUENCY_CYCLES = 2.0
+MIN_FREQUENCY_CYCLES: float = _RULES["MIN_FREQUENCY_CYCLES"]
 
 #: Keys every summary has (docs/model.md), with None where unmeasurable.
-SUMMARY_KEYS: tuple[str, ...] = (
-    "e_in",
-    "e_boundary_end",
-    "e_chains_end",
-    "e_interface_end",
-    "transmitted_fraction",
-    "reflected_fraction",
-    "energy_error",
-    "energy_error_end",
-    "flux_error",
-    "steps",
-    "modes",
-    "wall_seconds",
-    "method",
-    "dt",
-    "breather_peak_fraction",
-    "breather_mean_fraction",
-    "breather_lifetime",
-    "breather_frequency",
-)
+SUMMARY_KEYS: tuple[str, ...] = tuple(_RULES["SUMMARY_KEYS"])
 
-_BREATHER_KEYS = (
-    "breather_peak_fraction",
-    "breather_mean_fraction",
-    "breather_lifetime",
-    "breather_frequency",
-    "breather_t_primary",
-    "breather_peak_after_fraction",
-    "breather_mean_alive_fraction",
-    "breather_censored",
-)
+_BREATHER_KEYS: tuple[str, ...] = tuple(_RULES["BREATHER_KEYS"])
 
 
 def _finite_or_none(x: Any) -> float | None:

@@ -284,11 +284,11 @@ def _profile(ax: Any, field: _Field, i: int, limit: float) -> Any:
 
 
 def _field_label(result: Result) -> str:
-    units = result.stats.get("units")
-    return "w (m)" if units == "si" else "w (scaled)" if units == "scaled" else "w"
+    return _length_label(result, "w")
 
 
 def _length_label(result: Result, axis: str) -> str:
+    """A length axis's label in the result's units."""
     units = result.stats.get("units")
     return f"{axis} (m)" if units == "si" else f"{axis} (scaled)" if units == "scaled" else axis
 

@@ -133,45 +133,6 @@ def _lookup(data: Any, key: str) -> Any:
     return node
 
 
-def _assign(data: dict[str, Any], key: str, value: Any, reference: dict[str, Any]) -> None:
-    """Set ``data[key] = value`` for a dotted key, creating missing tables.
-
-    An integral float becomes an int where the normalized ``reference`` holds
-    an int, so that ``np.linspace(10, 20, 3)`` can sweep a granule count.
-    """
-    parts = _split_key(key)
-    try:
-        old = _lookup(reference, key)
-    except KeyError:
-        old = None
-    if isinstance(old, int) and not isinstance(old, bool) and isinstance(value, float) and value.is_integer():
-        value = int(value)
-    node: Any = data
-    for depth, part in enumerate(parts):
-        last = depth == len(parts) - 1
-        parent = ".".join(str(p) for p in parts[:depth])
-        if isinstance(node, list):
-            if not isinstance(part, int):
-                raise _refuse(key, f"'{parent}' is a list, so '{part}' must be an integer index")
-            if not -len(node) <= part < len(node):
-                raise _refuse(key, f"index {part} out of range, the scene has {len(node)} entries at '{parent}'")
-            if last:
-                node[part] = value
-            else:
-                node = node[part]
-        elif isinstance(node, dict):
-            name = str(part)
-            if last:
-                node[name] = value
-            else:
-                if name not in node:
-                    # A table the given scene left to its defaults, e.g. [solver].
-                    node[name] = [] if isinstance(parts[depth + 1], int) else {}
-                node = node[name]
-        else:
-            raise _refuse(key, f"'{parent}' is a value, not a table or list")
-
-
 def _read_text(path: str | os.PathLike[str]) -> str:
     """A scene file's text: UTF-8 (TOML and JSON both are), or a SceneError
     that says where it is not."""
@@ -298,10 +259,16 @@ class Scene:
         Raises SceneError naming the key if a path cannot be set or the new
         scene is refused.
         """
-        given = copy.deepcopy(self._given)
+        # the core sets them, by the rule every sweep point uses: missing
+        # tables are created, an integral float becomes an int where the
+        # normalized scene holds an int (np.linspace can sweep a count)
+        pairs = []
         for key, value in values.items():
-            _assign(given, key, _checked(value, str(key)), self._data)
-        return Scene(given)
+            if not isinstance(key, str):
+                raise _refuse(str(key), "not a dotted scene key such as 'chains.0.mass_ratio'")
+            pairs.append([key, _checked(value, key)])
+        given = _core.assign_values(_dumps(self._given), self._json, _dumps(pairs))
+        return Scene(json.loads(given))
 
     def on_boundary(self, boundary: Mapping[str, Any], values: Mapping[str, Any] | None = None) -> Scene:
         """The same chains on another boundary: ``boundary`` replaces the

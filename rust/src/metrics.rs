@@ -15,15 +15,15 @@ use crate::record::{ColumnData, Table};
 use crate::solve::Output;
 
 /// `granrs.metrics.PRIMARY_PULSE_FRACTION`.
-const PRIMARY_PULSE_FRACTION: f64 = 0.5;
+pub const PRIMARY_PULSE_FRACTION: f64 = 0.5;
 /// `granrs.metrics.BREATHER_LIFETIME_THRESHOLD`.
-const BREATHER_LIFETIME_THRESHOLD: f64 = 0.1;
+pub const BREATHER_LIFETIME_THRESHOLD: f64 = 0.1;
 /// `granrs.metrics.ATTACHED_GAP_FACTOR`.
-const ATTACHED_GAP_FACTOR: f64 = 1.0;
+pub const ATTACHED_GAP_FACTOR: f64 = 1.0;
 /// `granrs.metrics.MIN_FREQUENCY_SAMPLES`.
-const MIN_FREQUENCY_SAMPLES: usize = 16;
+pub const MIN_FREQUENCY_SAMPLES: usize = 16;
 /// `granrs.metrics.MIN_FREQUENCY_CYCLES`.
-const MIN_FREQUENCY_CYCLES: f64 = 2.0;
+pub const MIN_FREQUENCY_CYCLES: f64 = 2.0;
 
 /// `granrs.metrics.SUMMARY_KEYS`: every summary has them (null where
 /// unmeasurable).
@@ -48,7 +48,8 @@ pub const SUMMARY_KEYS: &[&str] = &[
     "breather_frequency",
 ];
 
-const BREATHER_KEYS: &[&str] = &[
+/// The breather metrics' keys, in the order a summary gives them.
+pub const BREATHER_KEYS: &[&str] = &[
     "breather_peak_fraction",
     "breather_mean_fraction",
     "breather_lifetime",

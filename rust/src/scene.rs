@@ -224,6 +224,13 @@ impl Flexible {
         if self.bending_stiffness.is_some() {
             return Some(key);
         }
+        self.per_frequency_damping_key()
+    }
+    /// The key of a damping whose rate depends on the mode's frequency (a
+    /// damping ratio, Rayleigh's beta), which the exact kernels cannot
+    /// take: they take a uniform rate (e^(-beta t) times the undamped
+    /// response at w0^2 - beta^2).
+    pub fn per_frequency_damping_key(&self) -> Option<&'static str> {
         if self.damping_ratio.is_some_and(|z| z > 0.0) {
             Some("boundary.damping_ratio")
         } else if self
@@ -838,19 +845,6 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
     }
     if let Some(key) = b.damping_key() {
         if b.kernel() == Some(KernelSource::Exact) {
-            // the exact kernels take a uniform rate (e^(-beta t) times the
-            // undamped response at w0^2 - beta^2), not one per frequency
-            let per_frequency = if b.damping_ratio.is_some_and(|z| z > 0.0) {
-                Some("boundary.damping_ratio")
-            } else if b
-                .rayleigh
-                .as_deref()
-                .is_some_and(|r| r.get(1).is_some_and(|&x| x > 0.0))
-            {
-                Some("boundary.rayleigh")
-            } else {
-                None
-            };
             // a bounded boundary reaches here only with kernel = "exact"
             // given: left open, its kernel is summed from modes
             let instead = if b.is_unbounded() {
@@ -864,7 +858,7 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
                     format!("the exact plate kernel is undamped: {instead} (docs/model.md, Boundary dissipation)"),
                 ));
             }
-            if let Some(key) = per_frequency {
+            if let Some(key) = b.per_frequency_damping_key() {
                 return Err(SceneError::new(
                     key,
                     format!("damps each mode at a rate of its own frequency, which the exact kernel cannot (it takes a uniform rate: foundation_damping, rayleigh = [alpha, 0]): {instead} (docs/model.md, Boundary dissipation)"),

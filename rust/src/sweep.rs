@@ -138,9 +138,16 @@ impl Base {
     }
 }
 
-/// `Scene._assign`: set a dotted key, creating missing tables; an integral
-/// float becomes an integer where the normalized scene holds an integer.
-fn assign(data: &mut Value, key: &str, value: &Value, reference: &Value) -> Result<(), SceneError> {
+/// Set a dotted key in a scene's given keys (`granrs.Scene.with_values`
+/// and every sweep point), creating missing tables; an integral float
+/// becomes an integer where the normalized scene `reference` holds an
+/// integer (so that a float grid can sweep a granule count).
+pub fn assign(
+    data: &mut Value,
+    key: &str,
+    value: &Value,
+    reference: &Value,
+) -> Result<(), SceneError> {
     if let Some(msg) = value.get(REFUSED_VALUE).and_then(Value::as_str) {
         return Err(SceneError::new(key, msg));
     }

@@ -82,13 +82,7 @@ fn damped_membrane(damping: &str, method: &str, dt: f64, contact: &str) -> Strin
     format!(
         r#"
 t_end = 40.0
-[boundary]
-kind = "membrane"
-size = [40.0, 40.0]
-density = 0.1
-tension = 0.1
-modes = [16, 16]
-patch_radius = 2.0
+{MEMBRANE_16}
 {damping}
 [[chains]]
 kind = "dimer"

@@ -109,23 +109,9 @@ every = 10
     )
 }
 
-const MEMBRANE: &str = r#"[boundary]
-kind = "membrane"
-size = [40.0, 40.0]
-density = 0.1
-tension = 0.1
-modes = [16, 16]
-patch_radius = 2.0"#;
-
-const MEMBRANE_RESPONSE: &str = r#"[boundary]
-kind = "membrane"
-size = [40.0, 40.0]
-density = 0.1
-tension = 0.1
-modes = [16, 16]
-patch_radius = 2.0
-representation = "response"
-kernel = "modes""#;
+fn membrane_response() -> String {
+    format!("{MEMBRANE_16}\nrepresentation = \"response\"\nkernel = \"modes\"")
+}
 
 #[test]
 /// total + dissipated = E_in to the scheme's error: the balance error
@@ -133,11 +119,12 @@ kernel = "modes""#;
 /// scheme) with damping on, on a wall (boundary contact damped too), on a
 /// membrane by modes and by responses.
 fn energy_balance_holds_to_second_order() {
+    let response = membrane_response();
     for (name, boundary, method) in [
         ("wall", "[boundary]\nkind = \"wall\"", "splitting"),
-        ("membrane splitting", MEMBRANE, "splitting"),
-        ("membrane iterative", MEMBRANE, "iterative"),
-        ("membrane response", MEMBRANE_RESPONSE, "iterative"),
+        ("membrane splitting", MEMBRANE_16, "splitting"),
+        ("membrane iterative", MEMBRANE_16, "iterative"),
+        ("membrane response", response.as_str(), "iterative"),
     ] {
         let errs: Vec<f64> = [0.02, 0.01]
             .iter()

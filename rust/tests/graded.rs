@@ -207,13 +207,7 @@ fn membrane_final(chain: &str, method: &str, dt: f64) -> Vec<f64> {
     let toml = format!(
         r#"
 t_end = 20.0
-[boundary]
-kind = "membrane"
-size = [40.0, 40.0]
-density = 0.1
-tension = 0.1
-modes = [16, 16]
-patch_radius = 2.0
+{MEMBRANE_16}
 [[chains]]
 kind = "dimer"
 granules = 10
@@ -289,4 +283,43 @@ fn drives_and_precompression_keep_the_graded_orders() {
             assert_order(&format!("{method} {what} final state"), &e, min);
         }
     }
+}
+
+/// An overdamped contact law (restitution 0.1 quoted at speed 1e-3, the
+/// chain struck at 1) on a wall, where the wall contact is damped too:
+/// graded6 at dt 0.01 agrees with an independent scheme, iterative
+/// Richardson-extrapolated from dt 1e-3 and 5e-4 (measured 1.6e-10; the
+/// iterative runs themselves are 6.3e-8 and 1.6e-8 from it), although 9
+/// of its kicks start with a contact the law clips to zero (counted with a
+/// print in `Damping::kick`). The kick's pieces changed this run by
+/// rounding only.
+#[test]
+fn graded6_takes_an_overdamped_contact_law() {
+    let scene = |method: &str, dt: f64| {
+        format!(
+            r#"
+t_end = 30.0
+[boundary]
+kind = "wall"
+[[chains]]
+kind = "dimer"
+granules = 8
+mass_ratio = 0.5
+velocity = 1.0
+restitution = 0.1
+restitution_speed = 1e-3
+[solver]
+method = "{method}"
+dt = {dt}
+[output]
+every = 100
+"#
+        )
+    };
+    let reflected = |method: &str, dt: f64| run(&scene(method, dt)).stat("reflected_fraction");
+    let (a, b) = (reflected("iterative", 1e-3), reflected("iterative", 5e-4));
+    let extrapolated = b + (b - a) / 3.0;
+    let graded = reflected("graded6", 0.01);
+    println!("graded6 {graded:.13} against extrapolated iterative {extrapolated:.13}");
+    assert!(graded.is_finite() && (graded - extrapolated).abs() < 1e-9);
 }

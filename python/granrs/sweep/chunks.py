@@ -8,7 +8,6 @@ dataset. With a ``measure``, the points run one by one in Python instead
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -162,5 +161,5 @@ def dask_chunk(
 
         threads = int(get_worker().state.nthreads)
     except (ImportError, ValueError, AttributeError):
-        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+        pass  # not on a worker: the core's pool, one thread per core it may use
     return run_chunk(grid, chunk, folder, threads=threads, tables=tables, measure=measure)

@@ -34,17 +34,7 @@ def _plain(value: Any) -> Any:
 def sweep_points(params: Mapping[str, Iterable[Any]]) -> list[dict[str, Any]]:
     """The grid (cartesian product, last key fastest) as ``{key: value}``
     dicts, in point-index order."""
-    keys = list(params)
-    columns: list[list[Any]] = []
-    for key in keys:
-        raw = params[key]
-        if isinstance(raw, (str, bytes)):
-            raise ValueError(f"sweep values of {key!r} must be a sequence of values, not a string")
-        values = _plain(raw)
-        values = [_plain(v) for v in (values if isinstance(values, list) else list(values))]
-        if not values:
-            raise ValueError(f"sweep key {key!r} has no values")
-        columns.append(values)
+    keys, columns = _columns(params)
     return [dict(zip(keys, combo)) for combo in itertools.product(*columns)]
 
 
@@ -70,6 +60,7 @@ _REFUSED_VALUE = "__granrs_refused__"
 
 
 def _columns(params: Mapping[str, Iterable[Any]]) -> tuple[list[str], list[list[Any]]]:
+    """The swept keys and each one's values as plain Python values."""
     keys = list(params)
     columns: list[list[Any]] = []
     for key in keys:
@@ -161,11 +152,10 @@ class Grid:
         lazy, and in the frame's own row order."""
         exprs = []
         stride = 1
-        for key, values in reversed(list(zip(self.keys, self.values))):
-            series = _polars_column(key, [json_safe(v) for v in values])
-            index = (pl.col("point") // stride) % len(values)
+        for key, series in reversed(list(zip(self.keys, self._value_series))):
+            index = (pl.col("point") // stride) % len(series)
             exprs.append(pl.lit(series).gather(index).alias(f"swept.{key}" if key in taken else key))
-            stride *= len(values)
+            stride *= len(series)
         return exprs[::-1]
 
     def point_at(self, positions: np.ndarray) -> np.ndarray:

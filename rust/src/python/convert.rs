@@ -161,3 +161,21 @@ pub(crate) fn output_to_py(py: Python<'_>, out: Output) -> PyResult<Bound<'_, Py
     let stats = json_to_py(py, &Value::Object(out.stats))?;
     Ok((tables, stats).into_pyobject(py)?.into_any())
 }
+
+/// The summary rules' constants and key lists (`crate::metrics`), which
+/// `granrs.metrics` takes from here so that both summaries share them.
+pub(super) fn metrics_constants(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
+    use crate::metrics as k;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("PRIMARY_PULSE_FRACTION", k::PRIMARY_PULSE_FRACTION)?;
+    d.set_item(
+        "BREATHER_LIFETIME_THRESHOLD",
+        k::BREATHER_LIFETIME_THRESHOLD,
+    )?;
+    d.set_item("ATTACHED_GAP_FACTOR", k::ATTACHED_GAP_FACTOR)?;
+    d.set_item("MIN_FREQUENCY_SAMPLES", k::MIN_FREQUENCY_SAMPLES)?;
+    d.set_item("MIN_FREQUENCY_CYCLES", k::MIN_FREQUENCY_CYCLES)?;
+    d.set_item("SUMMARY_KEYS", k::SUMMARY_KEYS.to_vec())?;
+    d.set_item("BREATHER_KEYS", k::BREATHER_KEYS.to_vec())?;
+    Ok(d)
+}

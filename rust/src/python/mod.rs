@@ -29,6 +29,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RunError", run_error)?;
     m.add_function(wrap_pyfunction!(runs::normalize_scene, m)?)?;
     m.add_function(wrap_pyfunction!(runs::scene_to_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(runs::assign_values, m)?)?;
     m.add_function(wrap_pyfunction!(runs::builtin_scenes, m)?)?;
     m.add_function(wrap_pyfunction!(runs::scene_reference, m)?)?;
     m.add_function(wrap_pyfunction!(runs::compile_scene, m)?)?;
@@ -41,5 +42,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<stream::Run>()?;
     m.add_class::<arrow::ArrowTable>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("METRICS", convert::metrics_constants(m.py())?)?;
     Ok(())
 }

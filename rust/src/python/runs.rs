@@ -1,5 +1,5 @@
-//! The blocking calls: scenes in and out (normalised JSON, TOML, the
-//! built-ins and the key reference), what a scene compiles to, and runs -
+//! The blocking calls: scenes in and out (normalised JSON, TOML, dotted
+//! keys set, the built-ins and the key reference), what a scene compiles to, and runs -
 //! one, or many on all cores - off the GIL while this thread watches for
 //! Ctrl-C and reports progress to the callable it is given.
 
@@ -10,7 +10,7 @@ use serde_json::Value;
 
 use super::convert::{guard, json_to_py, output_to_py, parse, to_py_err};
 use super::watch::{progress_callable, watched, Watch, WatchObserver};
-use crate::error::{Error, RunError};
+use crate::error::{Error, RunError, SceneError};
 use crate::scene::Scene;
 use crate::solve::Output;
 use crate::{builtin, compile, plan, simulate_with};
@@ -29,6 +29,45 @@ pub(super) fn run_scene(
 #[pyfunction]
 pub(super) fn normalize_scene(py: Python<'_>, scene_json: &str) -> PyResult<String> {
     Ok(parse(py, scene_json)?.to_json())
+}
+
+/// The given scene `given_json` with dotted keys set (`values_json`: a
+/// list of [key, value] pairs, in order), as JSON; `reference_json` is its
+/// normalized form (`crate::sweep::assign`). Refused as a SceneError
+/// naming the key.
+#[pyfunction]
+pub(super) fn assign_values(
+    py: Python<'_>,
+    given_json: &str,
+    reference_json: &str,
+    values_json: &str,
+) -> PyResult<String> {
+    let read = |text: &str| -> Result<Value, Error> {
+        serde_json::from_str(text)
+            .map_err(|e| Error::Scene(SceneError::new("", format!("not valid JSON: {e}"))))
+    };
+    guard(|| {
+        let mut given = read(given_json)?;
+        let reference = read(reference_json)?;
+        let Value::Array(pairs) = read(values_json)? else {
+            return Err(Error::Scene(SceneError::new(
+                "",
+                "values: not a list of [key, value]",
+            )));
+        };
+        for pair in &pairs {
+            let (Some(key), Some(value)) = (pair.get(0).and_then(|k| k.as_str()), pair.get(1))
+            else {
+                return Err(Error::Scene(SceneError::new(
+                    "",
+                    "values: not a list of [key, value]",
+                )));
+            };
+            crate::sweep::assign(&mut given, key, value, &reference)?;
+        }
+        Ok(given.to_string())
+    })
+    .map_err(|e| to_py_err(py, e))
 }
 
 #[pyfunction]

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use super::arrow::ArrowTable;
 use arrow_array::builder::{
-    BooleanBuilder, Float64Builder, Int64Builder, ListBuilder, StringBuilder,
+    ArrayBuilder, BooleanBuilder, Float64Builder, Int64Builder, ListBuilder, StringBuilder,
 };
 use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::{Field, Schema};
@@ -269,32 +269,24 @@ fn json_column(values: &[Option<&Value>]) -> ArrayRef {
     let present: Vec<&Value> = values.iter().flatten().copied().collect();
     let int = |v: &Value| v.is_i64() || v.is_u64();
     if !present.is_empty() && present.iter().all(|v| v.is_boolean()) {
-        let mut b = BooleanBuilder::new();
-        values
-            .iter()
-            .for_each(|v| b.append_option(v.and_then(Value::as_bool)));
-        return Arc::new(b.finish());
+        return scalars(values, BooleanBuilder::new(), |b, v| {
+            b.append_option(v.and_then(Value::as_bool))
+        });
     }
     if !present.is_empty() && present.iter().all(|v| int(v)) {
-        let mut b = Int64Builder::new();
-        values
-            .iter()
-            .for_each(|v| b.append_option(v.and_then(Value::as_i64)));
-        return Arc::new(b.finish());
+        return scalars(values, Int64Builder::new(), |b, v| {
+            b.append_option(v.and_then(Value::as_i64))
+        });
     }
     if present.iter().all(|v| v.is_number()) {
-        let mut b = Float64Builder::new();
-        values
-            .iter()
-            .for_each(|v| b.append_option(v.and_then(Value::as_f64)));
-        return Arc::new(b.finish());
+        return scalars(values, Float64Builder::new(), |b, v| {
+            b.append_option(v.and_then(Value::as_f64))
+        });
     }
     if present.iter().all(|v| v.is_string()) {
-        let mut b = StringBuilder::new();
-        values
-            .iter()
-            .for_each(|v| b.append_option(v.and_then(Value::as_str)));
-        return Arc::new(b.finish());
+        return scalars(values, StringBuilder::new(), |b, v| {
+            b.append_option(v.and_then(Value::as_str))
+        });
     }
     if present.iter().all(|v| v.is_array()) {
         let all: Vec<&Value> = present
@@ -303,48 +295,52 @@ fn json_column(values: &[Option<&Value>]) -> ArrayRef {
             .flatten()
             .collect();
         if !all.is_empty() && all.iter().all(|v| int(v)) {
-            let mut b = ListBuilder::new(Int64Builder::new());
-            for v in values {
-                match v.and_then(Value::as_array) {
-                    Some(a) => {
-                        a.iter().for_each(|x| b.values().append_option(x.as_i64()));
-                        b.append(true);
-                    }
-                    None => b.append(false),
-                }
-            }
-            return Arc::new(b.finish());
+            return lists(values, Int64Builder::new(), |b, x| {
+                b.append_option(x.as_i64())
+            });
         }
         if !all.is_empty() && all.iter().all(|v| v.is_number()) {
-            let mut b = ListBuilder::new(Float64Builder::new());
-            for v in values {
-                match v.and_then(Value::as_array) {
-                    Some(a) => {
-                        a.iter().for_each(|x| b.values().append_option(x.as_f64()));
-                        b.append(true);
-                    }
-                    None => b.append(false),
-                }
-            }
-            return Arc::new(b.finish());
+            return lists(values, Float64Builder::new(), |b, x| {
+                b.append_option(x.as_f64())
+            });
         }
         if all.iter().all(|v| v.is_string()) {
-            let mut b = ListBuilder::new(StringBuilder::new());
-            for v in values {
-                match v.and_then(Value::as_array) {
-                    Some(a) => {
-                        a.iter().for_each(|x| b.values().append_option(x.as_str()));
-                        b.append(true);
-                    }
-                    None => b.append(false),
-                }
-            }
-            return Arc::new(b.finish());
+            return lists(values, StringBuilder::new(), |b, x| {
+                b.append_option(x.as_str())
+            });
         }
     }
-    let mut b = StringBuilder::new();
-    values
-        .iter()
-        .for_each(|v| b.append_option(v.map(|v| v.to_string())));
+    scalars(values, StringBuilder::new(), |b, v| {
+        b.append_option(v.map(|v| v.to_string()))
+    })
+}
+
+/// A column of one value (or null) per row, each appended by `push`.
+fn scalars<B: ArrayBuilder>(
+    values: &[Option<&Value>],
+    mut b: B,
+    push: impl Fn(&mut B, Option<&Value>),
+) -> ArrayRef {
+    values.iter().for_each(|v| push(&mut b, *v));
+    b.finish()
+}
+
+/// A column of lists (null where a row holds no array), each element
+/// appended by `push`.
+fn lists<B: ArrayBuilder>(
+    values: &[Option<&Value>],
+    inner: B,
+    push: impl Fn(&mut B, &Value),
+) -> ArrayRef {
+    let mut b = ListBuilder::new(inner);
+    for v in values {
+        match v.and_then(Value::as_array) {
+            Some(a) => {
+                a.iter().for_each(|x| push(b.values(), x));
+                b.append(true);
+            }
+            None => b.append(false),
+        }
+    }
     Arc::new(b.finish())
 }

@@ -133,6 +133,26 @@ mod tests {
         }
     }
 
+    /// A hand-made mode set on a unit string: modes 1..n with these
+    /// frequencies, masses, contact shapes phi[chain][mode] and damping
+    /// rates (empty: undamped).
+    fn mode_set(omega: Vec<f64>, mass: Vec<f64>, phi: Vec<Vec<f64>>, gamma: Vec<f64>) -> ModalSet {
+        let n = omega.len();
+        ModalSet {
+            omega,
+            mass,
+            phi,
+            index: (1..=n as u32).map(|m| [m, 0]).collect(),
+            considered: n,
+            lengths: vec![1.0],
+            max_index: [n as u32, 0],
+            wave_speed: None,
+            foundation_frequency: 0.0,
+            merged: 0,
+            gamma,
+        }
+    }
+
     fn rel(a: f64, b: f64) -> f64 {
         ((a - b) / b).abs()
     }
@@ -354,19 +374,7 @@ mod tests {
         // (the Duhamel formulas of docs/numerics.md) stand for.
         let g = Gauss::new(30);
         for (w, mass, dt) in [(3.7, 0.8, 0.3), (0.05, 2.0, 0.01), (900.0, 0.5, 0.01)] {
-            let set = ModalSet {
-                omega: vec![w],
-                mass: vec![mass],
-                phi: vec![vec![1.0]],
-                index: vec![[1, 0]],
-                considered: 1,
-                lengths: vec![1.0],
-                max_index: [1, 0],
-                wave_speed: None,
-                foundation_frequency: 0.0,
-                merged: 0,
-                gamma: Vec::new(),
-            };
+            let set = mode_set(vec![w], vec![mass], vec![vec![1.0]], Vec::new());
             let steps = 130;
             let k = modal_kernel(&set, dt, steps);
             let h = |t: f64| {
@@ -467,19 +475,7 @@ mod tests {
             (1.0, 1.0, 0.02, 1.0),
         ] {
             let gamma = 2.0 * zeta * w;
-            let set = ModalSet {
-                omega: vec![w],
-                mass: vec![mass],
-                phi: vec![vec![1.0]],
-                index: vec![[1, 0]],
-                considered: 1,
-                lengths: vec![1.0],
-                max_index: [1, 0],
-                wave_speed: None,
-                foundation_frequency: 0.0,
-                merged: 0,
-                gamma: vec![gamma],
-            };
+            let set = mode_set(vec![w], vec![mass], vec![vec![1.0]], vec![gamma]);
             let k = modal_kernel(&set, dt, 701);
             let sigma = 0.5 * gamma;
             // h and h' from the exact free flow at t (q(0) = 0, v(0) = 1/M)
@@ -925,19 +921,7 @@ granules = false
             &TimeRule::new(8),
         );
         let (h, g, q) = assemble(&mom, dt, steps);
-        let set = ModalSet {
-            omega: vec![w],
-            mass: vec![mass],
-            phi: vec![vec![1.0]],
-            index: vec![[1, 0]],
-            considered: 1,
-            lengths: vec![1.0],
-            max_index: [1, 0],
-            wave_speed: None,
-            foundation_frequency: 0.0,
-            merged: 0,
-            gamma: Vec::new(),
-        };
+        let set = mode_set(vec![w], vec![mass], vec![vec![1.0]], Vec::new());
         let k = modal_kernel(&set, dt, steps);
         let top = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         for (name, a, b) in [("H", &h, &k.h[0]), ("G", &g, &k.g[0]), ("Q", &q, &k.q[0])] {
@@ -955,19 +939,12 @@ granules = false
     fn a_coarsened_kernel_is_the_kernel_at_twice_the_step() {
         // the modal closed forms at dt and 2 dt (exact for any step): the
         // coarsening identities of `FohKernel::coarsened` against them
-        let set = ModalSet {
-            omega: vec![2.3, 7.9],
-            mass: vec![0.7, 1.3],
-            phi: vec![vec![1.0, 0.4], vec![0.3, -0.8]],
-            index: vec![[1, 0], [2, 0]],
-            considered: 2,
-            lengths: vec![1.0],
-            max_index: [2, 0],
-            wave_speed: None,
-            foundation_frequency: 0.0,
-            merged: 0,
-            gamma: Vec::new(),
-        };
+        let set = mode_set(
+            vec![2.3, 7.9],
+            vec![0.7, 1.3],
+            vec![vec![1.0, 0.4], vec![0.3, -0.8]],
+            Vec::new(),
+        );
         let (dt, steps) = (0.03, 200);
         let fine = modal_kernel(&set, dt, 2 * steps + 3);
         let coarse = modal_kernel(&set, 2.0 * dt, steps);

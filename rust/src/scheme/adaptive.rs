@@ -330,10 +330,10 @@ impl GradedAdaptive {
     /// Scenes with contact damping or a drive (pulse, force table,
     /// precompression) keep the `splitting4` controller (`Adaptive`): on
     /// the graded controller a damped run's state is closer (1.9e-13
-    /// against 3e-8 at tolerance 1e-11, docs/numerics.md) but its energy
-    /// balance is the trapezoid sum of the dissipated power at its few
-    /// long steps (3.8e-5), and a pulse's runs were further off
-    /// (8e-6 at 1e-10).
+    /// against 3e-8 at tolerance 1e-11, docs/numerics.md), but the energy
+    /// balance, a trapezoid sum of the dissipated power or the drive's
+    /// work at its few long steps, reads worse: 3.8e-5 against 7.7e-8
+    /// (damped, 1e-11), 2.3e-4 against 5.7e-5 (a pulse, 1e-10).
     pub fn takes(model: &Model) -> bool {
         model.damping.is_none() && model.drives.is_none()
     }

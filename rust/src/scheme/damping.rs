@@ -24,8 +24,8 @@ pub struct Damping {
     /// (tau/2) a of the stage's opening kick, per granule.
     dv: Vec<f64>,
     /// The exact kick's scratch (`kick`), per granule: the contact force's
-    /// velocity coefficient, the force at the kick's start, the series term
-    /// and its image.
+    /// velocity coefficient, the force at the kick's start, and the series'
+    /// current and next terms.
     gamma: Vec<f64>,
     force: Vec<f64>,
     term: Vec<f64>,
@@ -33,10 +33,22 @@ pub struct Damping {
 }
 
 /// A term of the exact kick's series below this fraction of the largest
-/// speed ends it (round-off level); the cap is never reached in practice
-/// (kappa |A| is a small fraction for any step the guards accept).
+/// speed ends it (round-off level). With kappa |A| <= 1/2 (`kick` cuts the
+/// kick into pieces so) the k-th term is below 2^-k / k! of the first, so
+/// the cap is never reached.
 const SERIES_TOL: f64 = 1e-17;
 const SERIES_MAX: usize = 60;
+
+/// The closing speed of contact `g` (of granule g and g+1, or of the last
+/// granule and a wall).
+#[inline]
+fn rate(s: &State, g: usize, boundary: bool) -> f64 {
+    if boundary {
+        s.v[g]
+    } else {
+        s.v[g] - s.v[g + 1]
+    }
+}
 
 impl Damping {
     pub fn new(model: &Model) -> Option<Damping> {
@@ -87,33 +99,57 @@ impl Damping {
     /// it. Allocation-free; `ext` the drive force on each chain's granule 0.
     pub fn kick(&mut self, model: &Model, s: &mut State, kappa: f64, ext: &[f64]) {
         let n = model.granules();
+        // F = base + gamma d', fixed through the kick: `force` holds base
         self.gamma[..n].fill(0.0);
         self.force[..n].copy_from_slice(&s.f[..n]);
         for &(g, alpha, boundary) in &self.contacts {
             let f_el = s.f[g];
             if f_el > 0.0 {
-                let rate = if boundary {
-                    s.v[g]
-                } else {
-                    s.v[g] - s.v[g + 1]
-                };
                 let gamma = 1.5 * alpha * f_el;
-                if f_el + gamma * rate > 0.0 {
+                if f_el + gamma * rate(s, g, boundary) > 0.0 {
                     self.gamma[g] = gamma;
-                    self.force[g] = f_el + gamma * rate;
                 } else {
                     self.force[g] = 0.0;
                 }
             }
         }
-        // y0, the accelerations at the kick's start: the first term
+        // |A| (its row-sum norm) bounds the series' ratio: pieces short
+        // enough that kappa |A| <= 1/2 keep it to ~50 terms at most, however
+        // overdamped the contact (the flow of an autonomous system composes
+        // exactly)
+        let mut norm = 0.0f64;
+        for ch in &model.chains {
+            let mut left = 0.0;
+            for g in ch.range() {
+                norm = norm.max(2.0 * (left + self.gamma[g]) * model.inv_mass[g]);
+                left = self.gamma[g];
+            }
+        }
+        // (NaN compares false: one piece, and the run's guards see it)
+        let pieces = (2.0 * kappa.abs() * norm).ceil();
+        let pieces = if pieces > 1.0 {
+            pieces.min(1e6) as usize
+        } else {
+            1
+        };
+        let piece = kappa / pieces as f64;
+        for _ in 0..pieces {
+            self.flow(model, s, piece, ext);
+        }
+    }
+
+    /// One piece of `kick`: the series from the accelerations at the
+    /// current velocities.
+    fn flow(&mut self, model: &Model, s: &mut State, kappa: f64, ext: &[f64]) {
         let mut vmax = 0.0f64;
         for (c, ch) in model.chains.iter().enumerate() {
             let mut left = ext.get(c).copied().unwrap_or(0.0);
             for g in ch.range() {
-                let a = (left - self.force[g]) * model.inv_mass[g];
-                left = self.force[g];
-                self.term[g] = kappa * a;
+                let f = self.force[g] + self.gamma[g] * rate(s, g, g == ch.last());
+                self.term[g] = kappa * (left - f) * model.inv_mass[g];
+                left = f;
+            }
+            for g in ch.range() {
                 s.v[g] += self.term[g];
                 vmax = vmax.max(s.v[g].abs());
             }
@@ -122,6 +158,8 @@ impl Damping {
             return;
         }
         for k in 1..SERIES_MAX {
+            // the next term, kappa / (k + 1) A term, into `image` (it reads
+            // the right neighbour's old term), then the two swap
             let scale = kappa / (k + 1) as f64;
             let mut tmax = 0.0f64;
             for ch in &model.chains {
@@ -133,17 +171,14 @@ impl Damping {
                         self.term[g] - self.term[g + 1]
                     };
                     let p = self.gamma[g] * rate;
-                    self.image[g] = scale * (left - p) * model.inv_mass[g];
+                    let next = scale * (left - p) * model.inv_mass[g];
+                    self.image[g] = next;
+                    s.v[g] += next;
+                    tmax = tmax.max(next.abs());
                     left = p;
                 }
             }
-            for ch in &model.chains {
-                for g in ch.range() {
-                    self.term[g] = self.image[g];
-                    s.v[g] += self.term[g];
-                    tmax = tmax.max(self.term[g].abs());
-                }
-            }
+            std::mem::swap(&mut self.term, &mut self.image);
             if tmax <= SERIES_TOL * vmax || tmax == 0.0 {
                 break;
             }

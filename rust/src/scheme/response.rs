@@ -135,6 +135,9 @@ pub struct Response {
     /// convolves the force's departure from F0 (zeros without one).
     f_static: Vec<f64>,
     w_static: Vec<f64>,
+    /// w_s - H0 F0 per contact: the static part of the solve's right-hand
+    /// side, the same every step.
+    w_held: Vec<f64>,
 }
 
 /// Modal amplitudes for field snapshots, from the force history alone: a
@@ -225,8 +228,20 @@ impl Response {
         }
         let history = History::new(&coef, n);
         let m0 = |all: &[Vec<f64>]| DMatrix::from_fn(nc, nc, |i, j| all[i * nc + j][0]);
+        let h0 = m0(&kernel.h);
+        let f_static: Vec<f64> = match (&model.static_boundary, &model.drives) {
+            (Some(_), Some(d)) => d.iter().map(|d| d.f0).collect(),
+            _ => vec![0.0; nc],
+        };
+        let w_static = model
+            .static_boundary
+            .as_ref()
+            .map_or_else(|| vec![0.0; nc], |st| st.w.clone());
+        let w_held = (0..nc)
+            .map(|j| w_static[j] - (0..nc).map(|i| h0[(j, i)] * f_static[i]).sum::<f64>())
+            .collect();
         Ok(Response {
-            h0: m0(&kernel.h),
+            h0,
             g0: m0(&kernel.g),
             q0: m0(&kernel.q),
             history,
@@ -245,14 +260,9 @@ impl Response {
             work: 0.0,
             kernel_seconds,
             field: b.field_modes.as_ref().map(|set| FieldModes::new(set, h)),
-            f_static: match (&model.static_boundary, &model.drives) {
-                (Some(_), Some(d)) => d.iter().map(|d| d.f0).collect(),
-                _ => vec![0.0; nc],
-            },
-            w_static: model
-                .static_boundary
-                .as_ref()
-                .map_or_else(|| vec![0.0; nc], |st| st.w.clone()),
+            f_static,
+            w_static,
+            w_held,
         })
     }
 
@@ -308,11 +318,8 @@ impl Response {
         // w = w_s + past + H0 (F - F0): the solve's right-hand side holds
         // all but H0 F
         for (j, ch) in model.chains.iter().enumerate() {
-            let mut held = self.w_static[j];
-            for i in 0..nc {
-                held -= self.h0[(j, i)] * self.f_static[i];
-            }
-            self.x[j] = s.u[ch.last()] - self.past[KINDS * j] - held - model.gap[ch.last()];
+            self.x[j] =
+                s.u[ch.last()] - self.past[KINDS * j] - self.w_held[j] - model.gap[ch.last()];
         }
         self.f_new.copy_from_slice(&self.f_old);
         solve_boundary(

@@ -2,6 +2,16 @@
 use granrs::solve::Output;
 use granrs::Scene;
 
+/// A 40 x 40 membrane on its 16 x 16 lowest modes, disk load of radius 2:
+/// the small damped and driven cases' boundary (no trailing newline).
+pub const MEMBRANE_16: &str = r#"[boundary]
+kind = "membrane"
+size = [40.0, 40.0]
+density = 0.1
+tension = 0.1
+modes = [16, 16]
+patch_radius = 2.0"#;
+
 /// The reference scene as the paper integrates it (the built-in `paper`:
 /// iterative, dt = 0.01, 128 x 128 modes), which the tests edit.
 pub fn reference_toml() -> String {
