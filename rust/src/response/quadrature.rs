@@ -201,15 +201,29 @@ pub struct TimeRule {
     /// Approximation Theory and Approximation Practice, ch. 19): with the
     /// tiers below that is < 1e-17 of the function's size.
     pub coarse: Vec<(f64, f64, Gauss)>,
+    /// A piece touching a singular time stops being halved at this length
+    /// (units of dt) and takes `gauss` through the cubic map that clusters
+    /// its nodes at that end (`Clustered`); 0: halve down to `min_piece`.
+    /// A singular part |t - s|^p (p >= 2, see `min_piece`) of a piece of
+    /// length l then costs l^(p+1) times the rule's error on u^(3p+2),
+    /// ~n^-(6p+6): below 1e-20 of the step at l = 1/32, n = 8, where
+    /// halving to 1e-5 took ~13 more pieces on each side.
+    pub cluster_below: f64,
+    left: Clustered,
+    right: Clustered,
 }
 
 impl TimeRule {
     pub fn new(n: usize) -> TimeRule {
+        let gauss = Gauss::new(n);
         TimeRule {
-            gauss: Gauss::new(n),
+            left: Clustered::new(&gauss, Ends::Left),
+            right: Clustered::new(&gauss, Ends::Right),
+            gauss,
             separation: 1.0,
             min_piece: 1e-5,
             coarse: Vec::new(),
+            cluster_below: 0.0,
         }
     }
 
@@ -222,6 +236,13 @@ impl TimeRule {
             .map(|(d, b, m)| (d, b, Gauss::new(m)))
             .collect();
         r
+    }
+
+    /// The same rule, ending the halving towards a singular time at
+    /// `len` (see `cluster_below`).
+    pub fn clustered_below(mut self, len: f64) -> TimeRule {
+        self.cluster_below = len;
+        self
     }
 
     /// The rule for a piece of this length, this far from every singular
@@ -237,7 +258,7 @@ impl TimeRule {
 /// Cut [a, b] (local coordinates of one step, in units of dt) into pieces
 /// graded towards the singular times in `sing` (sorted, same coordinates),
 /// appending them to `out`.
-fn pieces(a: f64, b: f64, sing: &[f64], rule: &TimeRule, out: &mut Vec<(f64, f64)>) {
+fn pieces(a: f64, b: f64, sing: &[f64], rule: &TimeRule, out: &mut Vec<(f64, f64, Ends)>) {
     // split at interior singular times first
     let lo = sing.partition_point(|&s| s <= a);
     let hi = sing.partition_point(|&s| s < b);
@@ -249,7 +270,7 @@ fn pieces(a: f64, b: f64, sing: &[f64], rule: &TimeRule, out: &mut Vec<(f64, f64
     graded(start, b, sing, rule, out);
 }
 
-fn graded(a: f64, b: f64, sing: &[f64], rule: &TimeRule, out: &mut Vec<(f64, f64)>) {
+fn graded(a: f64, b: f64, sing: &[f64], rule: &TimeRule, out: &mut Vec<(f64, f64, Ends)>) {
     if b <= a {
         return;
     }
@@ -264,8 +285,16 @@ fn graded(a: f64, b: f64, sing: &[f64], rule: &TimeRule, out: &mut Vec<(f64, f64
         dist = dist.min(a - sing[i - 1]);
     }
     if dist >= rule.separation * len || len <= rule.min_piece {
-        out.push((a, b));
+        out.push((a, b, Ends::None));
         return;
+    }
+    if len <= rule.cluster_below {
+        let left = i > 0 && a == sing[i - 1];
+        let right = i < sing.len() && sing[i] == b;
+        if left != right {
+            out.push((a, b, if left { Ends::Left } else { Ends::Right }));
+            return;
+        }
     }
     let mid = 0.5 * (a + b);
     graded(a, mid, sing, rule, out);
@@ -300,15 +329,31 @@ pub fn interval_moments(
     };
     let bandwidth = h.bandwidth() * dt;
     let mut m = [0.0; 5];
-    for (a, b) in ps {
+    for (a, b, ends) in ps {
         let l = b - a;
-        let gauss = rule.pick(l, far, bandwidth);
-        for (x, w) in gauss.x.iter().zip(&gauss.w) {
-            let xi = a + l * x;
+        let mut add = |xi: f64, w: f64| {
             let hv = h.value(t0 + dt * xi) * w * l * dt;
             let wt = weights(xi);
             for j in 0..5 {
                 m[j] += wt[j] * hv;
+            }
+        };
+        match ends {
+            Ends::None => {
+                let gauss = rule.pick(l, far, bandwidth);
+                for (x, w) in gauss.x.iter().zip(&gauss.w) {
+                    add(a + l * x, *w);
+                }
+            }
+            _ => {
+                let c = if ends == Ends::Left {
+                    &rule.left
+                } else {
+                    &rule.right
+                };
+                for &(x, w, xc) in &c.nodes {
+                    add(if x <= 0.5 { a + l * x } else { b - l * xc }, w);
+                }
             }
         }
     }

@@ -43,6 +43,8 @@ struct Source {
 /// Spatial rules for one evaluation of h: the plain rule and the rules
 /// clustered at singular ends.
 struct Rules {
+    /// pieces at least their own length from every singularity
+    separated: Clustered,
     none: Clustered,
     left: Clustered,
     right: Clustered,
@@ -50,9 +52,10 @@ struct Rules {
 }
 
 impl Rules {
-    fn new(n: usize) -> Rules {
+    fn new(n: usize, separated: usize) -> Rules {
         let g = Gauss::new(n);
         Rules {
+            separated: Clustered::new(&Gauss::new(separated), Ends::None),
             none: Clustered::new(&g, Ends::None),
             left: Clustered::new(&g, Ends::Left),
             right: Clustered::new(&g, Ends::Right),
@@ -152,7 +155,15 @@ impl Response for MembraneResponse {
                 } else {
                     lo_v + len
                 };
-                let rule = self.rules.pick(first && left_singular, up == va && sa);
+                // the inner parts lie at least their own length from the
+                // singularity, where Gauss converges like (3 + sqrt 8)^-2n:
+                // a shorter rule is as exact there (deviations 5e-16 of h
+                // on the reference membrane, dt 0.1 ... 5e-4)
+                let rule = if sigma.is_finite() && !first && up != va {
+                    &self.rules.separated
+                } else {
+                    self.rules.pick(first && left_singular, up == va && sa)
+                };
                 acc += rule.integrate(lo_v, up, |v, _, _| f(v, v - vb));
                 if !first {
                     len *= 2.0;
@@ -269,6 +280,9 @@ impl Response for StringResponse {
 struct Accuracy {
     time_points: usize,
     space_points: usize,
+    /// membranes: pieces at least their own length from every singular
+    /// point of the integrand
+    separated_points: usize,
     /// membranes: the late-time distance series where it converges
     series: bool,
 }
@@ -276,11 +290,13 @@ struct Accuracy {
 const PRODUCTION: Accuracy = Accuracy {
     time_points: 8,
     space_points: 32,
+    separated_points: 16,
     series: true,
 };
 const CHECK: Accuracy = Accuracy {
     time_points: 12,
     space_points: 64,
+    separated_points: 24,
     series: false,
 };
 
@@ -320,7 +336,7 @@ fn responses_for(
             density,
             foundation,
         } => {
-            let rules = Arc::new(Rules::new(acc.space_points));
+            let rules = Arc::new(Rules::new(acc.space_points, acc.separated_points));
             let (c, kg) = (
                 (tension / density).sqrt(),
                 KleinGordon::new(foundation / density, beta),
@@ -411,8 +427,9 @@ pub(crate) fn wave_kernel(
         }
     }
     let mut kernel = FohKernel::empty(nc, steps, dt);
-    let rule = TimeRule::with_coarse(PRODUCTION.time_points);
-    let check_rule = TimeRule::new(CHECK.time_points);
+    let rule = TimeRule::with_coarse(PRODUCTION.time_points).clustered_below(1.0 / 32.0);
+    // finer than production in the clustering too, so it sees that error
+    let check_rule = TimeRule::new(CHECK.time_points).clustered_below(1.0 / 1024.0);
     let mut worst_error = 0.0f64;
     let mut scale = 0.0f64;
     for plan in &plans {
@@ -420,20 +437,26 @@ pub(crate) fn wave_kernel(
         let sources = sources_for(medium, &plan.terms, a);
         let resp = responses_for(medium, &sources, a, PRODUCTION, damping);
         let refs: Vec<&dyn Response> = resp.iter().map(|r| r.as_ref()).collect();
-        let mom = sum_moments(&refs, dt, steps + 1, &rule);
+        // error estimate: the same moments with finer rules, on a sample of
+        // steps of each source; deviations of the sources add. It runs
+        // beside the moments: on few sources each side is one long task
+        // (the step holding a patch's far-edge front).
+        let check = responses_for(medium, &sources, a, CHECK, damping);
+        let (mom, deviation) = rayon::join(
+            || sum_moments(&refs, dt, steps + 1, &rule),
+            || {
+                check
+                    .par_iter()
+                    .zip(refs.par_iter())
+                    .map(|(c, p)| {
+                        sample_deviation(*p, c.as_ref(), dt, steps + 1, &rule, &check_rule)
+                    })
+                    .sum::<f64>()
+            },
+        );
         let (h, g, q) = assemble(&mom, dt, steps);
         scale = scale.max(mom.iter().map(|m| (m[0] + m[1]).abs()).fold(0.0, f64::max));
-        // error estimate: the same moments with finer rules, on a sample of
-        // steps of each source; deviations of the sources add
-        let check = responses_for(medium, &sources, a, CHECK, damping);
-        let prod_refs: Vec<&dyn Response> = resp.iter().map(|r| r.as_ref()).collect();
-        worst_error = worst_error.max(
-            check
-                .par_iter()
-                .zip(prod_refs.par_iter())
-                .map(|(c, p)| sample_deviation(*p, c.as_ref(), dt, steps + 1, &rule, &check_rule))
-                .sum::<f64>(),
-        );
+        worst_error = worst_error.max(deviation);
         kernel.set_pair(plan.i, plan.j, h, g, q);
     }
     kernel.error_estimate = if scale > 0.0 {
