@@ -14,8 +14,9 @@ breather lifetimes (docs/studies/breather.md).
 The chain's contacts are Hunt-Crossley contacts (docs/model.md, Contact
 dissipation) whose restitution coefficient e is quoted at the impact speed
 V0 = 1 (`chains.0.restitution`, `chains.0.restitution_speed`). The contact
-with the membrane stays elastic (the core warns that it does), so all the
-dissipated energy is lost inside the chain.
+with the membrane is kept elastic (`chains.0.boundary_restitution = 1`; by
+default it takes the chain's law), so all the dissipated energy is lost
+inside the chain.
 
 1. e = 1.0, 0.975, ..., 0.8 (9 values) at eps = 0.5 and 0.6: transmitted,
    reflected and dissipated fractions of E_in at t_end, and the breather
@@ -75,7 +76,13 @@ COLUMNS = (
 
 def base(eps: float) -> granrs.Scene:
     return granrs.Scene.builtin(PAPER).with_values(
-        {"name": f"{NAME}_{eps:g}", EPS: eps, KEY: 1.0, "chains.0.restitution_speed": 1.0}
+        {
+            "name": f"{NAME}_{eps:g}",
+            EPS: eps,
+            KEY: 1.0,
+            "chains.0.restitution_speed": 1.0,
+            "chains.0.boundary_restitution": 1.0,
+        }
     )
 
 

@@ -31,6 +31,8 @@ pub struct ChainParams {
     pub force_table: Vec<(f64, f64)>,
     /// Hunt-Crossley alpha of the chain's contacts (0: elastic).
     pub alpha: f64,
+    /// The same of its boundary contact.
+    pub alpha_b: f64,
     /// Static force through the chain (0: none).
     pub precompression: f64,
 }
@@ -182,7 +184,12 @@ pub fn chain_params(
         (None, Some(e), Some(v)) => alpha_for_restitution(e, v),
         _ => 0.0,
     };
+    let alpha_b = match (common.boundary_restitution, common.restitution_speed) {
+        (Some(e), Some(v)) => alpha_for_restitution(e, v),
+        _ => alpha,
+    };
     Ok(ChainParams {
+        alpha_b,
         gaps,
         velocities,
         pulse: common.pulse.map(|p| (p.amplitude, p.duration)),

@@ -214,13 +214,12 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     let (lu, vu, ku) = (s.length, s.velocity(), s.hertz());
 
     let mut chains = Vec::new();
-    let mut warnings_pre: Vec<String> = Vec::new();
     let (mut mass, mut k, mut gap) = (Vec::new(), Vec::new(), Vec::new());
     let mut contacts: Vec<Vec<f64>> = Vec::new();
     let (mut alpha, mut drives) = (Vec::new(), Vec::new());
     let mut e_static = 0.0;
     let mut f0s = Vec::with_capacity(raw.len());
-    for (ci, c) in raw.iter().enumerate() {
+    for c in raw.iter() {
         chains.push(ChainModel {
             offset: mass.len(),
             len: c.masses.len(),
@@ -251,16 +250,11 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
             gap.push(c.g_b / lu);
         }
         contacts.push(c.at.iter().map(|x| x / lu).collect());
-        // the boundary contact dissipates on a wall only (docs/model.md)
-        let on_wall = matches!(scene.boundary, BoundarySpec::Wall(_));
+        // the boundary contact takes its own law, the chain's unless given
+        // (docs/model.md, Contact dissipation)
         let a = c.alpha * vu;
         alpha.extend(std::iter::repeat_n(a, c.masses.len() - 1));
-        alpha.push(if on_wall { a } else { 0.0 });
-        if a > 0.0 && scene.boundary.flexible().is_some() {
-            warnings_pre.push(format!(
-                "chains.{ci}: contact damping acts on the inter-granule contacts only; the boundary contact of a flexible boundary stays elastic (docs/model.md, Contact dissipation)"
-            ));
-        }
+        alpha.push(c.alpha_b * vu);
         drives.push(Drive {
             f0,
             pulse: c.pulse.map(|(a, t)| (a / s.force(), t / s.time)),
@@ -449,7 +443,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         }
     };
 
-    let mut warnings = warnings_pre;
+    let mut warnings: Vec<String> = Vec::new();
     if let Some(key) = scene.boundary.flexible().and_then(|f| {
         (f.representation() == Representation::Response)
             .then(|| f.damping_key())

@@ -260,9 +260,198 @@ pub fn solve_contacts(
     }
 }
 
+/// The boundary contacts' viscous side (`solve_contacts_damped`): each
+/// chain's Hunt-Crossley alpha (0: elastic) and its closing speed
+/// `rate - C F`, linear in the end-of-step forces F.
+pub struct Closing<'a> {
+    pub alpha: &'a [f64],
+    pub rate: &'a [f64],
+    pub c: &'a nalgebra::DMatrix<f64>,
+}
+
+/// `solve_contacts` with Hunt-Crossley boundary contacts: F_j = k_j d_j^(3/2)
+/// (1 + 3/2 alpha_j d_j')_+ with d = x - D F and d' = rate - C F. Per chain
+/// the residual phi(F) = F - (that force) is increasing on [0, x_j / D_jj]
+/// (both the overlap and the closing speed fall as F grows), negative or
+/// zero at 0 and positive at the top, so a bracketed Newton iteration
+/// finds its one root. `rates` receives the closing speeds at the solution.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_contacts_damped(
+    d: &nalgebra::DMatrix<f64>,
+    x: &[f64],
+    k: &[f64],
+    closing: &Closing,
+    f: &mut [f64],
+    overlaps: &mut [f64],
+    rates: &mut [f64],
+    tol: f64,
+    max_it: u32,
+) -> SolveInfo {
+    let nc = x.len();
+    let mut total = 0u32;
+    let mut residual = 0.0f64;
+    for _sweep in 0..max_it {
+        let mut change = 0.0f64;
+        let mut scale = 0.0f64;
+        for j in 0..nc {
+            let (mut xj, mut rj) = (x[j], closing.rate[j]);
+            for i in 0..nc {
+                if i != j {
+                    xj -= d[(j, i)] * f[i];
+                    rj -= closing.c[(j, i)] * f[i];
+                }
+            }
+            let (fj, info) = hc_root(
+                xj,
+                d[(j, j)],
+                rj,
+                closing.c[(j, j)],
+                k[j],
+                closing.alpha[j],
+                (tol, max_it),
+            );
+            total += info.iterations;
+            residual = residual.max(info.residual);
+            change = change.max((fj - f[j]).abs());
+            scale = scale.max(fj);
+            f[j] = fj;
+        }
+        if nc == 1 || change <= tol * scale {
+            break;
+        }
+    }
+    for j in 0..nc {
+        let (mut dj, mut rj) = (x[j], closing.rate[j]);
+        for i in 0..nc {
+            dj -= d[(j, i)] * f[i];
+            rj -= closing.c[(j, i)] * f[i];
+        }
+        overlaps[j] = dj;
+        rates[j] = rj;
+    }
+    SolveInfo {
+        iterations: total,
+        residual,
+    }
+}
+
+/// The root F >= 0 of F = hc_force(k (x - a F)^(3/2), alpha, r - c F)
+/// (a > 0, c >= 0), and the relative residual it was found to. The root
+/// lies below both x / a (no overlap left) and the law's force at F = 0.
+fn hc_root(
+    x: f64,
+    a: f64,
+    r: f64,
+    c: f64,
+    k: f64,
+    alpha: f64,
+    (tol, max_it): (f64, u32),
+) -> (f64, SolveInfo) {
+    let done = |f: f64, residual: f64, iterations: u32| {
+        (
+            f,
+            SolveInfo {
+                iterations,
+                residual,
+            },
+        )
+    };
+    if x <= 0.0 || 1.0 + 1.5 * alpha * r <= 0.0 {
+        // no overlap without force, or parting faster than the law holds
+        return done(0.0, 0.0, 0);
+    }
+    let phi = |f: f64| -> (f64, f64) {
+        let dd = x - a * f;
+        if dd <= 0.0 {
+            return (f, 1.0);
+        }
+        let fac = 1.0 + 1.5 * alpha * (r - c * f);
+        if fac <= 0.0 {
+            return (f, 1.0);
+        }
+        let sq = dd.sqrt();
+        let fe = k * dd * sq;
+        (
+            f - fe * fac,
+            1.0 + 1.5 * k * sq * a * fac + fe * 1.5 * alpha * c,
+        )
+    };
+    let size = k * x * x.sqrt() * (1.0 + 1.5 * alpha * r);
+    if size < f64::MIN_POSITIVE {
+        // a force below the normal doubles (an overlap of ~1e-205 or less):
+        // the compliance cannot move it
+        return done(size, 0.0, 0);
+    }
+    // the law's force falls as F grows, so it is at most its value at 0
+    let (mut lo, mut hi) = (0.0, (x / a).min(size));
+    // the undamped force at the bracket's start: Newton from below
+    let mut f = k * x * x.sqrt() * (1.0 + 1.5 * alpha * r) / (1.0 + 1.5 * k * x.sqrt() * a);
+    if !(f > lo && f < hi) {
+        f = 0.5 * (lo + hi);
+    }
+    for it in 1..=max_it.max(60) {
+        let (p, dp) = phi(f);
+        if p > 0.0 {
+            hi = f;
+        } else {
+            lo = f;
+        }
+        let mut next = f - p / dp;
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        let step = (next - f).abs();
+        f = next;
+        if step <= tol * f.max(1e-300) || hi - lo <= tol * hi {
+            let res = phi(f).0.abs() / size.max(f).max(1e-300);
+            return done(f, res, it);
+        }
+    }
+    let res = phi(f).0.abs() / size.max(f).max(1e-300);
+    done(f, res, max_it)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn damped_contact_solve_satisfies_its_law() {
+        // the solution is a fixed point of the Hunt-Crossley law at the
+        // overlap and closing speed it implies; with alpha = 0 it is the
+        // elastic solve's
+        let d = nalgebra::DMatrix::from_row_slice(2, 2, &[0.3, 0.05, 0.05, 0.2]);
+        let c = nalgebra::DMatrix::from_row_slice(2, 2, &[0.7, 0.1, 0.1, 0.4]);
+        let (x, k) = ([0.8, 0.5], [2.0, 3.0]);
+        for (alpha, rate) in [
+            ([0.0, 0.0], [0.3, -0.2]),
+            ([0.4, 1.1], [0.3, -0.2]),
+            ([5.0, 0.2], [2.0, 1.0]),
+        ] {
+            let closing = Closing {
+                alpha: &alpha,
+                rate: &rate,
+                c: &c,
+            };
+            let (mut f, mut ov, mut r) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+            let info =
+                solve_contacts_damped(&d, &x, &k, &closing, &mut f, &mut ov, &mut r, 1e-14, 100);
+            assert!(info.residual < 1e-12, "{info:?}");
+            for j in 0..2 {
+                let law = hc_force(hertz_force(k[j], ov[j]), alpha[j], r[j]);
+                assert!(
+                    (f[j] - law).abs() <= 1e-12 * law.max(1.0),
+                    "{j}: {} vs {law}",
+                    f[j]
+                );
+            }
+            if alpha == [0.0, 0.0] {
+                let (mut fe, mut oe) = ([0.0; 2], [0.0; 2]);
+                solve_contacts(&d, &x, &k, &mut fe, &mut oe, 1e-14, 100);
+                assert!((f[0] - fe[0]).abs() < 1e-12 && (f[1] - fe[1]).abs() < 1e-12);
+            }
+        }
+    }
 
     #[test]
     fn overlap_solve_satisfies_equation() {

@@ -365,6 +365,10 @@ pub struct ChainCommon {
     pub restitution_speed: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub damping: Option<f64>,
+    /// The boundary contact's own restitution at restitution_speed (the
+    /// chain's law when not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary_restitution: Option<f64>,
     /// Static force through the chain onto the boundary.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub precompression: Option<f64>,
@@ -402,7 +406,16 @@ impl ChainCommon {
     }
     /// Whether the chain's contacts dissipate.
     pub fn is_damped(&self) -> bool {
-        self.damping.is_some_and(|g| g > 0.0) || self.restitution.is_some_and(|e| e < 1.0)
+        self.damping.is_some_and(|g| g > 0.0)
+            || self.restitution.is_some_and(|e| e < 1.0)
+            || self.boundary_restitution.is_some_and(|e| e < 1.0)
+    }
+    /// Whether the chain's contact with the boundary dissipates.
+    pub fn boundary_damped(&self) -> bool {
+        match self.boundary_restitution {
+            Some(e) => e < 1.0,
+            None => self.is_damped(),
+        }
     }
 }
 
@@ -1176,13 +1189,19 @@ fn validate_excitation(common: &ChainCommon, i: usize, n: usize) -> Result<(), S
                 "is required with restitution (the impact speed the coefficient is quoted at)",
             ))
         }
-        (_, None, Some(_)) => {
+        (_, None, Some(_)) if common.boundary_restitution.is_none() => {
             return Err(SceneError::new(
                 key("restitution_speed"),
-                "applies only with restitution",
+                "applies only with restitution or boundary_restitution",
             ))
         }
         _ => {}
+    }
+    if common.boundary_restitution.is_some() && common.restitution_speed.is_none() {
+        return Err(SceneError::new(
+            key("restitution_speed"),
+            "is required with boundary_restitution (the impact speed the coefficient is quoted at)",
+        ));
     }
     Ok(())
 }
@@ -1255,6 +1274,19 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
                 format!("= \"{}\": a response boundary is stepped by the iterative scheme (velocity Verlet and an implicit contact solve against its kernel); leave solver.method out or set it to \"iterative\"", m.name()),
             )
             .with_allowed("\"iterative\""));
+        }
+    }
+    if method.is_graded() && scene.boundary.flexible().is_some() {
+        if let Some(i) = scene
+            .chains
+            .iter()
+            .position(|c| c.common().boundary_damped())
+        {
+            return Err(SceneError::new(
+                "solver.method",
+                format!("= \"{}\": the graded methods take contact damping as an exact kick at fixed positions, and on a flexible boundary chains.{i}'s dissipating boundary contact couples that kick to the boundary's modes, which it does not solve; use iterative or splitting, or keep that contact elastic (chains.{i}.boundary_restitution = 1)", method.name()),
+            )
+            .with_allowed("\"iterative\", \"splitting\", \"splitting4\", \"adaptive\""));
         }
     }
     // boundary damping runs with every modal method; a composition's

@@ -447,7 +447,14 @@ pub const KEYS: &[Key] = &[
         "coefficient of restitution e of the chain's contacts at restitution_speed, converted to the Hunt-Crossley alpha (docs/model.md)",
     )
     .default("1 (elastic)"),
-    key(C, "restitution_speed", Ty::Float(POSITIVE), "the impact speed that restitution is quoted at (required with restitution)")
+    key(
+        C,
+        "boundary_restitution",
+        Ty::Float(RESTITUTION),
+        "coefficient of restitution of the chain's contact with the boundary (wall, membrane, plate, string) at restitution_speed; 1 keeps that contact elastic",
+    )
+    .default("the chain's law (restitution or damping)"),
+    key(C, "restitution_speed", Ty::Float(POSITIVE), "the impact speed that restitution and boundary_restitution are quoted at (required with either)")
         .unit("m/s"),
     key(
         C,

@@ -383,3 +383,102 @@ fn new_keys_are_refused_where_they_do_not_apply() {
         assert_eq!(err.key, key, "{extra}: {err}");
     }
 }
+
+fn bead_on_a_bed(method: &str, boundary_restitution: &str) -> String {
+    format!(
+        r#"
+t_end = 8.0
+[boundary]
+kind = "membrane"
+size = [40.0, 40.0]
+density = 0.1
+tension = 0.1
+foundation = 1e6
+modes = [32, 32]
+patch_radius = 2.0
+[[chains]]
+kind = "homogeneous"
+granules = 1
+heavy_mass = 1.0
+stiffness = 1.0
+velocity = 1.0
+restitution = 0.9
+restitution_speed = 1.0
+{boundary_restitution}
+[solver]
+method = "{method}"
+dt = 0.001
+[output]
+every = 1
+granules = true
+"#
+    )
+}
+
+#[test]
+/// The boundary contact of a flexible boundary takes the Hunt-Crossley law
+/// (its own restitution, the chain's by default). A bead striking a
+/// membrane on a foundation far stiffer than the contact (the bed moves
+/// ~1e-7 of the overlap) rebounds as from a wall: at e* = 0.9 quoted at
+/// its impact speed it leaves at 0.9 of it (the law's relation, which
+/// `restitution_follows_the_hunt_crossley_relation` measures between two
+/// beads), and with boundary_restitution = 1 at its full speed.
+fn a_flexible_boundary_contact_takes_the_restitution_law() {
+    for method in ["iterative", "splitting"] {
+        for (extra, want) in [
+            ("", 0.9),
+            ("boundary_restitution = 0.6", 0.6),
+            ("boundary_restitution = 1.0", 1.0),
+        ] {
+            let out = run(&bead_on_a_bed(method, extra));
+            let v = -*granule_v(&out, 0).1.last().unwrap();
+            println!("{method} {extra:?}: rebound {v:.7}");
+            assert!((v - want).abs() < 2e-5, "{method} {extra}: {v} vs {want}");
+        }
+    }
+    // the dimer of `energy_balance_holds_to_second_order` on a membrane: the
+    // boundary contact's law takes its share of the dissipation, and every
+    // method that takes it gives the same physics
+    let toml = |method: &str, boundary: &str, extra: &str| {
+        damped_dimer(boundary, method, 0.01).replace(
+            "restitution_speed = 1.0",
+            &format!("restitution_speed = 1.0\n{extra}"),
+        )
+    };
+    let response = membrane_response();
+    let mut last = 0.0;
+    for extra in [
+        "boundary_restitution = 1.0",
+        "",
+        "boundary_restitution = 0.5",
+    ] {
+        let modal = run(&toml("iterative", MEMBRANE_16, extra));
+        let d = modal.stat("e_dissipated_end");
+        assert!(d > last, "{extra}: dissipated {d} after {last}");
+        last = d;
+        let by_response = run(&toml("iterative", &response, extra));
+        let splitting = run(&toml("splitting", MEMBRANE_16, extra));
+        for key in [
+            "transmitted_fraction",
+            "reflected_fraction",
+            "e_dissipated_end",
+        ] {
+            let (a, b, c) = (modal.stat(key), by_response.stat(key), splitting.stat(key));
+            println!("{extra:?} {key}: modes {a:.9}, response {b:.9}, splitting {c:.9}");
+            // the same discretisation (the kernel summed from the same modes)
+            assert!((a - b).abs() < 1e-12, "{extra} {key}: {a} vs {b}");
+            // second-order schemes at one step: their O(dt^2) differences
+            assert!((a - c).abs() < 1e-5, "{extra} {key}: {a} vs {c}");
+        }
+    }
+    // graded kicks do not take it
+    let graded = toml("graded4", MEMBRANE_16, "");
+    let err = granrs::Scene::from_toml_str(&graded)
+        .and_then(|s| granrs::compile(&s).map(|_| ()))
+        .expect_err("graded4 with a dissipating membrane contact");
+    assert_eq!(err.key, "solver.method", "{err}");
+    assert!(
+        run(&toml("graded4", MEMBRANE_16, "boundary_restitution = 1.0")).stat("e_dissipated_end")
+            > 0.0
+    );
+}

@@ -249,7 +249,7 @@ fn drives_and_precompression_keep_the_graded_orders() {
         ("precompression", "velocity = 1.0\nprecompression = 0.05"),
         (
             "restitution",
-            "velocity = 1.0\nrestitution = 0.8\nrestitution_speed = 1.0",
+            "velocity = 1.0\nrestitution = 0.8\nrestitution_speed = 1.0\nboundary_restitution = 1.0",
         ),
     ] {
         let reference = membrane_final(chain, "graded6", 0.01);

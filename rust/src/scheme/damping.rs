@@ -12,15 +12,30 @@
 //! (F - k d^(3/2)) d' at the step's end velocities is set into the state.
 
 use crate::contact::hc_force;
-use crate::model::Model;
+use crate::model::{BoundaryModel, Model};
 use crate::state::State;
+
+/// Where a damped contact sits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Site {
+    /// between granules g and g + 1
+    Inner,
+    /// a chain's last granule on a wall
+    Wall,
+    /// chain c's last granule on a flexible boundary: the scheme's boundary
+    /// solve takes the law (its closing speed needs the boundary's
+    /// velocity, which the solve's force changes)
+    Flexible(usize),
+}
 
 /// The damped contacts of a model and the scratch of the stage fix-up.
 #[derive(Debug, Clone)]
 pub struct Damping {
-    /// (flat index g, alpha, boundary contact): the contact between g and
-    /// g+1, or the boundary (wall) contact of a chain's last granule.
-    contacts: Vec<(usize, f64, bool)>,
+    /// (flat index g, alpha, site): the contact between g and g+1, or the
+    /// boundary contact of a chain's last granule.
+    contacts: Vec<(usize, f64, Site)>,
+    /// Per chain: the alpha of its flexible boundary contact (0: elastic).
+    flexible: Vec<f64>,
     /// (tau/2) a of the stage's opening kick, per granule.
     dv: Vec<f64>,
     /// The exact kick's scratch (`kick`), per granule: the contact force's
@@ -42,11 +57,11 @@ const SERIES_MAX: usize = 60;
 /// The closing speed of contact `g` (of granule g and g+1, or of the last
 /// granule and a wall).
 #[inline]
-fn rate(s: &State, g: usize, boundary: bool) -> f64 {
-    if boundary {
-        s.v[g]
-    } else {
-        s.v[g] - s.v[g + 1]
+fn rate(s: &State, g: usize, site: Site) -> f64 {
+    match site {
+        Site::Inner => s.v[g] - s.v[g + 1],
+        Site::Wall => s.v[g],
+        Site::Flexible(c) => s.v[g] - s.wdot_c[c],
     }
 }
 
@@ -54,17 +69,27 @@ impl Damping {
     pub fn new(model: &Model) -> Option<Damping> {
         let alpha = model.damping.as_ref()?;
         let mut contacts = Vec::new();
-        for ch in &model.chains {
+        let mut flexible = vec![0.0; model.chains.len()];
+        let wall = matches!(model.boundary, BoundaryModel::Wall);
+        for (c, ch) in model.chains.iter().enumerate() {
             for g in ch.range() {
-                let boundary = g == ch.last();
+                let site = match (g == ch.last(), wall) {
+                    (false, _) => Site::Inner,
+                    (true, true) => Site::Wall,
+                    (true, false) => Site::Flexible(c),
+                };
                 if alpha[g] > 0.0 && model.k[g] > 0.0 {
-                    contacts.push((g, alpha[g], boundary));
+                    contacts.push((g, alpha[g], site));
+                    if let Site::Flexible(c) = site {
+                        flexible[c] = alpha[g];
+                    }
                 }
             }
         }
         let n = model.granules() + 1;
         Some(Damping {
             contacts,
+            flexible,
             dv: vec![0.0; n],
             gamma: vec![0.0; n],
             force: vec![0.0; n],
@@ -102,11 +127,15 @@ impl Damping {
         // F = base + gamma d', fixed through the kick: `force` holds base
         self.gamma[..n].fill(0.0);
         self.force[..n].copy_from_slice(&s.f[..n]);
-        for &(g, alpha, boundary) in &self.contacts {
+        for &(g, alpha, site) in &self.contacts {
+            debug_assert!(
+                !matches!(site, Site::Flexible(_)),
+                "the exact kick takes no flexible boundary contact (refused in validation)"
+            );
             let f_el = s.f[g];
             if f_el > 0.0 {
                 let gamma = 1.5 * alpha * f_el;
-                if f_el + gamma * rate(s, g, boundary) > 0.0 {
+                if f_el + gamma * rate(s, g, site) > 0.0 {
                     self.gamma[g] = gamma;
                 } else {
                     self.force[g] = 0.0;
@@ -145,7 +174,13 @@ impl Damping {
         for (c, ch) in model.chains.iter().enumerate() {
             let mut left = ext.get(c).copied().unwrap_or(0.0);
             for g in ch.range() {
-                let f = self.force[g] + self.gamma[g] * rate(s, g, g == ch.last());
+                let f = self.force[g]
+                    + self.gamma[g]
+                        * if g == ch.last() {
+                            s.v[g]
+                        } else {
+                            s.v[g] - s.v[g + 1]
+                        };
                 self.term[g] = kappa * (left - f) * model.inv_mass[g];
                 left = f;
             }
@@ -202,19 +237,35 @@ impl Damping {
     }
 
     /// After a stage's elastic contacts: add the viscous parts, with the
-    /// closing speeds predicted at the stage's end.
+    /// closing speeds predicted at the stage's end (a flexible boundary
+    /// contact has its law from the boundary solve already).
     pub fn apply(&self, s: &mut State) {
-        for &(g, alpha, boundary) in &self.contacts {
+        for &(g, alpha, site) in &self.contacts {
             let f_el = s.f[g];
             if f_el > 0.0 {
-                let rate = if boundary {
-                    s.v[g] + self.dv[g]
-                } else {
-                    (s.v[g] + self.dv[g]) - (s.v[g + 1] + self.dv[g + 1])
+                let rate = match site {
+                    Site::Inner => (s.v[g] + self.dv[g]) - (s.v[g + 1] + self.dv[g + 1]),
+                    Site::Wall => s.v[g] + self.dv[g],
+                    Site::Flexible(_) => continue,
                 };
                 s.f[g] = hc_force(f_el, alpha, rate);
             }
         }
+    }
+
+    /// For a boundary solve: per chain the alpha of its flexible boundary
+    /// contact (all 0: none dissipates) and, into `v`, its last granule's
+    /// speed predicted at the stage's end (as `apply` predicts it).
+    pub fn boundary_closing(&self, model: &Model, s: &State, v: &mut [f64]) -> &[f64] {
+        for (c, ch) in model.chains.iter().enumerate() {
+            v[c] = s.v[ch.last()] + self.dv[ch.last()];
+        }
+        &self.flexible
+    }
+
+    /// Whether some chain's flexible boundary contact dissipates.
+    pub fn on_boundary(&self) -> bool {
+        self.flexible.iter().any(|&a| a > 0.0)
     }
 
     /// At the end of a step: the chains' elastic energy from the overlaps,
@@ -231,15 +282,11 @@ impl Damping {
             }
             s.potential[c] = 0.4 * pe;
         }
-        for &(g, alpha, boundary) in &self.contacts {
+        for &(g, alpha, site) in &self.contacts {
             let d = s.d[g];
             if d > 0.0 {
                 let f_el = model.k[g] * d * d.sqrt();
-                let rate = if boundary {
-                    s.v[g]
-                } else {
-                    s.v[g] - s.v[g + 1]
-                };
+                let rate = rate(s, g, site);
                 p += (hc_force(f_el, alpha, rate) - f_el) * rate;
             }
         }

@@ -10,8 +10,9 @@
 use nalgebra::DMatrix;
 use wide::f64x4;
 
+use super::damping::Damping;
 use super::parallel::{parallel, Partials};
-use super::{solve_boundary, SolveStats};
+use super::{solve_boundary, BoundaryClosing, SolveStats};
 use crate::boundary::{ModalSet, ModalState};
 use crate::error::RunError;
 use crate::model::Model;
@@ -88,6 +89,7 @@ pub struct Iterative {
     qq: DMatrix<f64>,
     // per-chain scratch, and the boundary contacts' Hertz constants
     kb: Vec<f64>,
+    closing: BoundaryClosing,
     overlap: Vec<f64>,
     f_old: Vec<f64>,
     f_new: Vec<f64>,
@@ -209,6 +211,7 @@ impl Iterative {
             b: DMatrix::zeros(nc, nc),
             qq: DMatrix::zeros(nc, nc),
             kb: model.chains.iter().map(|c| model.k[c.last()]).collect(),
+            closing: BoundaryClosing::new(nc),
             overlap: vec![0.0; nc],
             f_old: vec![0.0; nc],
             f_new: vec![0.0; nc],
@@ -423,7 +426,12 @@ impl Iterative {
         }
     }
 
-    pub fn advance_modes(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
+    pub fn advance_modes(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        damping: Option<&Damping>,
+    ) -> Result<(), RunError> {
         let nc = model.chains.len();
         for (j, ch) in model.chains.iter().enumerate() {
             self.f_old[j] = s.f[ch.last()];
@@ -438,7 +446,7 @@ impl Iterative {
         for (j, ch) in model.chains.iter().enumerate() {
             self.x[j] = s.u[ch.last()] - self.acc_w[j] - model.gap[ch.last()];
         }
-        self.solve_contacts(model, s)?;
+        self.solve_contacts(model, s, damping)?;
         // Observables at t + h in closed form (see module doc).
         let mut e = e_partial;
         for j in 0..nc {
@@ -565,8 +573,16 @@ impl Iterative {
 
     /// End-of-step boundary forces (`contact::solve_contacts`), with D the
     /// precomputed modal compliance.
-    fn solve_contacts(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
+    fn solve_contacts(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        damping: Option<&Damping>,
+    ) -> Result<(), RunError> {
         self.f_new.copy_from_slice(&self.f_old);
+        // the contact point's end velocity is acc_t + B F (see `advance_modes`)
+        let acc_t = &self.acc_t;
+        let closing = damping.map(|d| self.closing.closing(model, s, d, |j| acc_t[j], &self.b));
         solve_boundary(
             model,
             s,
@@ -575,6 +591,7 @@ impl Iterative {
             &self.kb,
             &mut self.f_new,
             &mut self.overlap,
+            closing,
             (self.tol, self.max_it),
             &mut self.stats,
         )

@@ -288,7 +288,7 @@ impl Scheme {
                         self.chains.rigid_contacts(s);
                         Ok(())
                     }
-                    kind => boundary_contacts(kind, model, s, pass),
+                    kind => boundary_contacts(kind, model, s, pass, self.damping.as_ref()),
                 };
                 if result.is_err() {
                     break;
@@ -337,7 +337,7 @@ impl Scheme {
             }
             match &mut self.kind {
                 Kind::Verlet(_) => self.chains.rigid_contacts(s),
-                kind => boundary_contacts(kind, model, s, stage)?,
+                kind => boundary_contacts(kind, model, s, stage, self.damping.as_ref())?,
             }
             if let (false, Some(d)) = (self.exact_kicks, &self.damping) {
                 d.apply(s);
@@ -514,15 +514,61 @@ fn boundary_contacts(
     model: &Model,
     s: &mut State,
     stage: usize,
+    damping: Option<&damping::Damping>,
 ) -> Result<(), RunError> {
+    // a dissipating boundary contact: its law is part of the boundary solve
+    let damping = damping.filter(|d| d.on_boundary());
     match kind {
-        Kind::Iterative(it) => it.advance_modes(model, s),
+        Kind::Iterative(it) => it.advance_modes(model, s, damping),
         Kind::Splitting(sp) => {
-            sp.advance_modes(model, s, stage);
+            sp.advance_modes(model, s, stage, damping);
             Ok(())
         }
-        Kind::Response(r) => r.advance(model, s),
+        Kind::Response(r) => r.advance(model, s, damping),
         Kind::Verlet(_) => Ok(()),
+    }
+}
+
+/// The boundary contacts' Hunt-Crossley side for `solve_boundary`, from
+/// the granules' predicted speeds: each chain's closing speed is its last
+/// granule's predicted speed minus the boundary's `wdot_free + C F`. The
+/// scratch `v` (predicted speeds, then the offsets) and `rates` (the
+/// solution's closing speeds) have one entry per chain.
+pub(crate) struct BoundaryClosing {
+    v: Vec<f64>,
+    pub rates: Vec<f64>,
+}
+
+impl BoundaryClosing {
+    pub fn new(chains: usize) -> BoundaryClosing {
+        BoundaryClosing {
+            v: vec![0.0; chains],
+            rates: vec![0.0; chains],
+        }
+    }
+
+    /// The closing side of a solve whose boundary velocity at chain j's
+    /// contact is `wdot_free[j] + sum_i c[j, i] F_i`.
+    pub fn closing<'a>(
+        &'a mut self,
+        model: &Model,
+        s: &State,
+        d: &'a damping::Damping,
+        wdot_free: impl Fn(usize) -> f64,
+        c: &'a nalgebra::DMatrix<f64>,
+    ) -> (crate::contact::Closing<'a>, &'a mut [f64]) {
+        let alpha = d.boundary_closing(model, s, &mut self.v);
+        for (j, v) in self.v.iter_mut().enumerate() {
+            *v -= wdot_free(j);
+        }
+        (
+            crate::contact::Closing {
+                alpha,
+                rate: &self.v,
+                c,
+            },
+            &mut self.rates,
+        )
     }
 }
 
@@ -539,14 +585,33 @@ pub(crate) fn solve_boundary(
     kb: &[f64],
     f: &mut [f64],
     overlap: &mut [f64],
+    closing: Option<(crate::contact::Closing, &mut [f64])>,
     (tol, max_it): (f64, u32),
     stats: &mut SolveStats,
 ) -> Result<(), RunError> {
-    let info = crate::contact::solve_contacts(d, x, kb, f, overlap, tol, max_it);
-    for (j, fj) in f.iter_mut().enumerate() {
-        // set_boundary_contact recomputes F from d; keep them identical
-        *fj = set_boundary_contact(model, s, j, overlap[j]);
-    }
+    let info = match closing {
+        None => {
+            let info = crate::contact::solve_contacts(d, x, kb, f, overlap, tol, max_it);
+            for (j, fj) in f.iter_mut().enumerate() {
+                // set_boundary_contact recomputes F from d; keep them identical
+                *fj = set_boundary_contact(model, s, j, overlap[j]);
+            }
+            info
+        }
+        Some((closing, rates)) => {
+            let info = crate::contact::solve_contacts_damped(
+                d, x, kb, &closing, f, overlap, rates, tol, max_it,
+            );
+            for (j, fj) in f.iter_mut().enumerate() {
+                *fj = set_boundary_contact(model, s, j, overlap[j]);
+                if closing.alpha[j] > 0.0 {
+                    *fj = crate::contact::hc_force(*fj, closing.alpha[j], rates[j]);
+                    s.f[model.chains[j].last()] = *fj;
+                }
+            }
+            info
+        }
+    };
     // converged: the residual the solve was asked for, or 1e-6 when it asked
     // for less (a solve that stalls on round-off short of 1e-12 is kept)
     if !info.residual.is_finite() || info.residual > tol.max(1e-6) {

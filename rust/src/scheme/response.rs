@@ -17,7 +17,8 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use nalgebra::DMatrix;
 
-use super::{solve_boundary, SolveStats};
+use super::damping::Damping;
+use super::{solve_boundary, BoundaryClosing, SolveStats};
 use crate::boundary::ModalSet;
 use crate::error::RunError;
 use crate::model::{Model, ResponseBoundary};
@@ -119,6 +120,7 @@ pub struct Response {
     g0: DMatrix<f64>,
     q0: DMatrix<f64>,
     kb: Vec<f64>,
+    closing: BoundaryClosing,
     f_old: Vec<f64>,
     f_new: Vec<f64>,
     w_old: Vec<f64>,
@@ -251,6 +253,7 @@ impl Response {
             max_it: solver.max_iterations,
             stats: SolveStats::default(),
             kb: model.chains.iter().map(|c| model.k[c.last()]).collect(),
+            closing: BoundaryClosing::new(nc),
             f_old: vec![0.0; nc],
             f_new: vec![0.0; nc],
             w_old: vec![0.0; nc],
@@ -307,7 +310,12 @@ impl Response {
         s.e_boundary = self.work;
     }
 
-    pub fn advance(&mut self, model: &Model, s: &mut State) -> Result<(), RunError> {
+    pub fn advance(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        damping: Option<&Damping>,
+    ) -> Result<(), RunError> {
         let nc = model.chains.len();
         for (j, ch) in model.chains.iter().enumerate() {
             self.f_old[j] = s.f[ch.last()];
@@ -322,6 +330,11 @@ impl Response {
                 s.u[ch.last()] - self.past[KINDS * j] - self.w_held[j] - model.gap[ch.last()];
         }
         self.f_new.copy_from_slice(&self.f_old);
+        // the contact point's end velocity is past + G0 (F - F0) (below)
+        let (past, g0, f_static) = (&self.past, &self.g0, &self.f_static);
+        let wdot_free =
+            |j: usize| past[KINDS * j + 1] - (0..nc).map(|i| g0[(j, i)] * f_static[i]).sum::<f64>();
+        let closing = damping.map(|d| self.closing.closing(model, s, d, wdot_free, g0));
         solve_boundary(
             model,
             s,
@@ -330,6 +343,7 @@ impl Response {
             &self.kb,
             &mut self.f_new,
             &mut self.overlap,
+            closing,
             (self.tol, self.max_it),
             &mut self.stats,
         )?;

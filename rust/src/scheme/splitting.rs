@@ -15,6 +15,7 @@ use std::collections::HashMap;
 use nalgebra::DMatrix;
 use wide::f64x4;
 
+use super::damping::Damping;
 use super::parallel::{parallel, Partials};
 use super::set_boundary_contact;
 use crate::boundary::{ModalSet, ModalState};
@@ -176,6 +177,8 @@ pub struct Splitting {
     /// sum_k phi_i phi_j / M
     p: DMatrix<f64>,
     f_old: Vec<f64>,
+    /// damped boundary contacts: the last granules' predicted speeds
+    v_pred: Vec<f64>,
     acc_w: Vec<f64>,
     acc_s: Vec<f64>,
     /// chunked sums of a single-chain pass (`scheme::parallel`)
@@ -455,6 +458,7 @@ impl Splitting {
             phi,
             p,
             f_old: vec![0.0; nc],
+            v_pred: vec![0.0; nc],
             acc_w: vec![0.0; nc],
             acc_s: vec![0.0; nc],
             partials: Partials::new(padded(n) / LANES, pass_threads(!damped)),
@@ -700,7 +704,13 @@ impl Splitting {
         s.e_boundary = 0.0;
     }
 
-    pub fn advance_modes(&mut self, model: &Model, s: &mut State, stage: usize) {
+    pub fn advance_modes(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        stage: usize,
+        damping: Option<&Damping>,
+    ) {
         let nc = model.chains.len();
         for (j, ch) in model.chains.iter().enumerate() {
             self.f_old[j] = s.f[ch.last()];
@@ -715,6 +725,9 @@ impl Splitting {
         }
         // v = v~ + (tau/2M) f in closed form (see the module doc of `scheme`)
         let tau = self.stages[stage].pending;
+        if let Some(d) = damping {
+            self.damped_contacts(model, s, d, tau);
+        }
         let mut e = e_partial;
         for j in 0..nc {
             let mut wd = self.acc_s[j];
@@ -728,6 +741,41 @@ impl Splitting {
         s.e_boundary = e;
         if damped {
             self.p_boundary = self.dissipated_power(tau);
+        }
+    }
+
+    /// Hunt-Crossley boundary contacts: F = F_el (1 + 3/2 alpha d') with
+    /// d' the last granule's predicted speed minus the contact point's,
+    /// acc_s + (tau/2) P F. At fixed overlaps F is linear in itself; one
+    /// chain solves it exactly, several by Gauss-Seidel sweeps (P is a
+    /// positive Gram matrix, so they converge).
+    fn damped_contacts(&mut self, model: &Model, s: &mut State, d: &Damping, tau: f64) {
+        let nc = model.chains.len();
+        let alpha = d.boundary_closing(model, s, &mut self.v_pred);
+        for _sweep in 0..if nc == 1 { 1 } else { 100 } {
+            let mut change = 0.0f64;
+            let mut scale = 0.0f64;
+            for (j, ch) in model.chains.iter().enumerate() {
+                let f_el = crate::contact::hertz_force(model.k[ch.last()], s.d[ch.last()]);
+                if alpha[j] == 0.0 || f_el == 0.0 {
+                    continue;
+                }
+                let mut r = self.v_pred[j] - self.acc_s[j];
+                for i in 0..nc {
+                    if i != j {
+                        r -= 0.5 * tau * self.p[(j, i)] * self.f_old[i];
+                    }
+                }
+                let g = 1.5 * alpha[j] * f_el;
+                let f = ((f_el + g * r) / (1.0 + g * 0.5 * tau * self.p[(j, j)])).max(0.0);
+                change = change.max((f - self.f_old[j]).abs());
+                scale = scale.max(f);
+                self.f_old[j] = f;
+                s.f[ch.last()] = f;
+            }
+            if change <= 1e-15 * scale {
+                break;
+            }
         }
     }
 
