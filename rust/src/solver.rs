@@ -216,7 +216,16 @@ impl Solver {
 /// x rounded down to `digits` significant digits, so that a printed bound
 /// can be pasted back and is accepted.
 fn floor_significant(x: f64, digits: i32) -> f64 {
-    let e = x.abs().log10().floor() as i32 - (digits - 1);
+    if !(x.is_finite() && x != 0.0) {
+        return x;
+    }
+    let e = (x.abs().log10().floor() as i32).saturating_sub(digits - 1);
     let p = 10f64.powi(e);
-    (x / p).floor() * p
+    let y = (x / p).floor() * p;
+    // near the ends of the doubles p or x / p leaves the range: x as it is
+    if y.is_finite() && y != 0.0 {
+        y
+    } else {
+        x
+    }
 }
