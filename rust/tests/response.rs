@@ -169,3 +169,59 @@ fn the_memory_plan_counts_the_kernel_and_refuses_what_does_not_fit() {
         .unwrap_err();
     assert!(err.contains("response kernel"), "{err}");
 }
+
+/// A bead striking an unbounded membrane or string on a stiff foundation:
+/// a Klein-Gordon medium carries no wave below its cut-off w0 = sqrt(k_f
+/// / rho), so an impact far slower than 1/w0 hands all its energy back and
+/// the bead rebounds elastically (reflected fraction 1). With w0 a / c =
+/// 60 ... 630 the exact kernels' cos(w0 tau) (membrane) and J0(w0 tau)
+/// (string) turn through hundreds of radians across the patch; their
+/// quadrature cuts the patch so. Before, the membrane kernel estimated its
+/// own error at 8-43% here, the string's (whose check used the same space
+/// rule) at 4e-15, and reflected fractions of 1.00066 (membrane) and
+/// 1.0040 (string) came out without a word.
+#[test]
+fn a_stiff_foundation_returns_the_impact_energy() {
+    for (kind, at, foundation) in [
+        ("membrane", "[0.0, 0.0]", 1e2),
+        ("membrane", "[0.0, 0.0]", 1e3),
+        ("membrane", "[0.0, 0.0]", 1e4),
+        ("string", "[0.0]", 1e2),
+        ("string", "[0.0]", 1e4),
+    ] {
+        let out = run(&format!(
+            r#"
+t_end = 8.0
+[boundary]
+kind = "{kind}"
+load = "disk"
+unbounded = true
+density = 0.1
+tension = 0.1
+foundation = {foundation}
+patch_radius = 2.0
+[[chains]]
+kind = "homogeneous"
+granules = 1
+heavy_mass = 1.0
+stiffness = 1.0
+velocity = 1.0
+at = {at}
+[solver]
+method = "iterative"
+dt = 0.001
+[output]
+every = 100
+"#
+        ));
+        let (reflected, kernel) = (out.stat("reflected_fraction"), out.stat("kernel_error"));
+        println!(
+            "{kind}, foundation {foundation}: reflected {reflected:.12}, kernel error {kernel:.1e}"
+        );
+        assert!(kernel < 1e-11, "{kind} {foundation}: kernel error {kernel}");
+        assert!(
+            (reflected - 1.0).abs() < 1e-6,
+            "{kind} {foundation}: reflected {reflected}"
+        );
+    }
+}

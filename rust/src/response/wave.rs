@@ -94,6 +94,17 @@ struct MembraneResponse {
     /// source (none for the finer rules that estimate the error, so the
     /// estimate checks the series too)
     series: Option<DistanceSeries>,
+    /// w0 of cos(w0 tau) (0 when the damping leaves no oscillation)
+    oscillation: f64,
+}
+
+impl MembraneResponse {
+    /// tau at the substitution variable v: r = c t - v^2, tau = v sqrt(c t
+    /// + r) / c.
+    #[inline]
+    fn tau_at(&self, v: f64, ct: f64) -> f64 {
+        v * (2.0 * ct - v * v).max(0.0).sqrt() / self.c
+    }
 }
 
 impl Response for MembraneResponse {
@@ -159,12 +170,37 @@ impl Response for MembraneResponse {
                 // singularity, where Gauss converges like (3 + sqrt 8)^-2n:
                 // a shorter rule is as exact there (deviations 5e-16 of h
                 // on the reference membrane, dt 0.1 ... 5e-4)
-                let rule = if sigma.is_finite() && !first && up != va {
+                let separated = sigma.is_finite() && !first && up != va;
+                let rule = if separated {
                     &self.rules.separated
                 } else {
                     self.rules.pick(first && left_singular, up == va && sa)
                 };
-                acc += rule.integrate(lo_v, up, |v, _, _| f(v, v - vb));
+                // cos(w0 tau) turns through w0 |tau(up) - tau(lo_v)| on the
+                // piece; a rule resolves about n/2 radians to round-off, so
+                // a stiff foundation's oscillation is cut into parts that
+                // each turn less (one part whenever w0 a / c is small)
+                let turn = self.oscillation * (self.tau_at(up, ct) - self.tau_at(lo_v, ct)).abs();
+                let parts = (turn / (0.5 * rule.nodes.len() as f64)).ceil().max(1.0);
+                if parts <= 1.0 {
+                    acc += rule.integrate(lo_v, up, |v, _, _| f(v, v - vb));
+                } else {
+                    let parts = parts.min(1e6) as usize;
+                    let step = (up - lo_v) / parts as f64;
+                    for p in 0..parts {
+                        let a = lo_v + p as f64 * step;
+                        let b = if p + 1 == parts { up } else { a + step };
+                        let part_rule = if separated {
+                            &self.rules.separated
+                        } else {
+                            self.rules.pick(
+                                p == 0 && first && left_singular,
+                                p + 1 == parts && up == va && sa,
+                            )
+                        };
+                        acc += part_rule.integrate(a, b, |v, _, _| f(v, v - vb));
+                    }
+                }
                 if !first {
                     len *= 2.0;
                 }
@@ -209,6 +245,8 @@ struct StringResponse {
     /// point loads: no averaging
     point: bool,
     rule: Arc<Gauss>,
+    /// w0 of J0(w0 tau) (0 when the damping leaves no oscillation)
+    oscillation: f64,
 }
 
 impl StringResponse {
@@ -240,9 +278,31 @@ impl Response for StringResponse {
             if ra >= rb {
                 break;
             }
-            acc += self
-                .rule
-                .integrate(ra, rb, |x| src.density.value(x, 0.0) * self.green(x, t));
+            // J0(w0 tau) turns through w0 |tau(ra) - tau(rb)| on the piece,
+            // fastest at the front (tau ~ sqrt(c t - x)): cut it at equal
+            // steps of tau, each turning less than the rule resolves
+            let tau = |x: f64| ((ct - x) * (ct + x)).max(0.0).sqrt() / self.c;
+            let (ta, tb) = (tau(ra), tau(rb));
+            let turn = self.oscillation * (ta - tb).abs();
+            let parts = (turn / (0.5 * self.rule.len() as f64))
+                .ceil()
+                .clamp(1.0, 1e6) as usize;
+            let at = |p: usize| {
+                if p == 0 {
+                    ra
+                } else if p == parts {
+                    rb
+                } else {
+                    let tp = ta + (tb - ta) * p as f64 / parts as f64;
+                    self.c * ((t - tp) * (t + tp)).max(0.0).sqrt()
+                }
+            };
+            for p in 0..parts {
+                let (a, b) = (at(p), at(p + 1));
+                acc += self
+                    .rule
+                    .integrate(a, b, |x| src.density.value(x, 0.0) * self.green(x, t));
+            }
         }
         src.sign * acc / (2.0 * self.impedance)
     }
@@ -283,6 +343,8 @@ struct Accuracy {
     /// membranes: pieces at least their own length from every singular
     /// point of the integrand
     separated_points: usize,
+    /// strings: the rule on each linear piece of the segment's density
+    string_points: usize,
     /// membranes: the late-time distance series where it converges
     series: bool,
 }
@@ -291,12 +353,15 @@ const PRODUCTION: Accuracy = Accuracy {
     time_points: 8,
     space_points: 32,
     separated_points: 16,
+    string_points: 24,
     series: true,
 };
 const CHECK: Accuracy = Accuracy {
     time_points: 12,
     space_points: 64,
     separated_points: 24,
+    // finer than production, so that the estimate sees its error
+    string_points: 48,
     series: false,
 };
 
@@ -359,6 +424,7 @@ fn responses_for(
                         src: src.clone(),
                         rules: rules.clone(),
                         series,
+                        oscillation: if kg.w2 > 0.0 { kg.w } else { 0.0 },
                     }) as Box<dyn Response>
                 })
                 .collect()
@@ -368,7 +434,7 @@ fn responses_for(
             density,
             foundation,
         } => {
-            let rule = Arc::new(Gauss::new(acc.space_points.min(24)));
+            let rule = Arc::new(Gauss::new(acc.string_points));
             let (c, kg, impedance) = (
                 (tension / density).sqrt(),
                 KleinGordon::new(foundation / density, beta),
@@ -384,6 +450,7 @@ fn responses_for(
                         src: src.clone(),
                         point: a == 0.0,
                         rule: rule.clone(),
+                        oscillation: if kg.w2 > 0.0 { kg.w } else { 0.0 },
                     }) as Box<dyn Response>
                 })
                 .collect()
