@@ -225,3 +225,71 @@ every = 100
         );
     }
 }
+
+/// The exact plate kernel does not resolve a stiff foundation (w0 a^2 /
+/// sqrt(D / rho h) = 1e3 here): its own error estimate reads ~1, and the
+/// run says so in its warnings instead of handing back a reflected
+/// fraction of 0.13 (an elastic bead on a bed that radiates nothing below
+/// w0 should leave with all of it) as if it were a result.
+#[test]
+fn an_unresolved_kernel_is_a_warning() {
+    let out = run(r#"
+t_end = 4.0
+[boundary]
+kind = "plate"
+unbounded = true
+density = 0.1
+bending_stiffness = 0.1
+foundation = 1e4
+load = "disk"
+patch_radius = 2.0
+[[chains]]
+kind = "homogeneous"
+granules = 1
+heavy_mass = 1.0
+stiffness = 1.0
+velocity = 1.0
+at = [0.0, 0.0]
+[solver]
+method = "iterative"
+dt = 0.02
+[output]
+every = 100
+"#);
+    let err = out.stat("kernel_error");
+    assert!(err > granrs::solve::KERNEL_ERROR_WARN, "kernel error {err}");
+    let warned = out.stats["warnings"].as_array().is_some_and(|w| {
+        w.iter().any(|x| {
+            x.as_str()
+                .is_some_and(|s| s.contains("kernel's own error estimate"))
+        })
+    });
+    assert!(warned, "{:?}", out.stats["warnings"]);
+    // and the bead on a plate the kernel resolves (foundation 1e-3) does not warn
+    let quiet = run(&r#"
+t_end = 4.0
+[boundary]
+kind = "plate"
+unbounded = true
+density = 0.1
+bending_stiffness = 0.1
+foundation = 1e-3
+load = "disk"
+patch_radius = 2.0
+[[chains]]
+kind = "homogeneous"
+granules = 1
+heavy_mass = 1.0
+stiffness = 1.0
+velocity = 1.0
+at = [0.0, 0.0]
+[solver]
+method = "iterative"
+dt = 0.02
+[output]
+every = 100
+"#
+    .to_string());
+    assert!(quiet.stat("kernel_error") < 1e-10);
+    assert_eq!(quiet.stats["warnings"].as_array().map(Vec::len), Some(0));
+}
