@@ -266,7 +266,7 @@ every = 100
     });
     assert!(warned, "{:?}", out.stats["warnings"]);
     // and the bead on a plate the kernel resolves (foundation 1e-3) does not warn
-    let quiet = run(&r#"
+    let quiet = run(r#"
 t_end = 4.0
 [boundary]
 kind = "plate"
