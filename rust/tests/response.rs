@@ -288,8 +288,7 @@ method = "iterative"
 dt = 0.02
 [output]
 every = 100
-"#
-    .to_string());
+"#);
     assert!(quiet.stat("kernel_error") < 1e-10);
     assert_eq!(quiet.stats["warnings"].as_array().map(Vec::len), Some(0));
 }
