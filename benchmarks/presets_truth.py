@@ -2,6 +2,7 @@
 
     python benchmarks/presets_truth.py            # every scene and run (~5 min idle)
     python benchmarks/presets_truth.py --quick    # the reference scene only
+    python benchmarks/presets_truth.py --scene plate --presets   # one scene, its presets only
 
 Each run is one ``granrs.simulate()`` call in a fresh process (the response
 kernel cache starts empty, so its time is in the figure), timed around the
@@ -145,14 +146,20 @@ def string_limit() -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="the reference scene only")
+    ap.add_argument("--scene", choices=sorted(LIMITS), help="this scene only")
+    ap.add_argument("--presets", action="store_true", help="the presets only (no per-method runs)")
     ap.add_argument("--out", default="results/presets_truth")
     args = ap.parse_args()
     scenes = ["reference"] if args.quick else ["reference", "plate", "string"]
+    if args.scene:
+        scenes = [args.scene]
     rows = []
     paper_seconds = None
     for name in scenes:
         limit = LIMITS[name] if name != "string" else string_limit()
         for label, scene in runs(name):
+            if args.presets and "balanced modes" in label:
+                continue
             r = run_one(scene)
             if "failed" in r:
                 print(f"| {name} | {label} | refused or failed: {r['failed']} |", flush=True)

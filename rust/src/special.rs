@@ -154,6 +154,12 @@ fn e1_imag_axis(x: f64) -> (f64, f64) {
 /// as (re, im): by its power series for |x| < 2 (the closed form cancels
 /// there), by parts beyond.
 pub fn poly_exp_moment(c: [f64; 3], x: f64) -> (f64, f64) {
+    poly_exp_moment_sc(c, x, x.sin_cos())
+}
+
+/// `poly_exp_moment` with (sin x, cos x) given (several weights at one x
+/// share them).
+pub fn poly_exp_moment_sc(c: [f64; 3], x: f64, (sn, cs): (f64, f64)) -> (f64, f64) {
     if x.abs() < 2.0 {
         // sum_n (i x)^n / n! * int w xi^n
         let (mut re, mut im) = (0.0, 0.0);
@@ -183,7 +189,6 @@ pub fn poly_exp_moment(c: [f64; 3], x: f64) -> (f64, f64) {
         let (w1, wp1, wpp) = (c[0] + c[1] + c[2], c[1] + 2.0 * c[2], 2.0 * c[2]);
         let a1 = f(w1, wp1, wpp);
         let a0 = f(c[0], c[1], wpp);
-        let (cs, sn) = (x.cos(), x.sin());
         let e1 = (a1.0 * cs - a1.1 * sn, a1.0 * sn + a1.1 * cs);
         (e1.0 - a0.0, e1.1 - a0.1)
     }

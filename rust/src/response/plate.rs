@@ -48,9 +48,11 @@ use rayon::prelude::*;
 
 use super::density::{disk_pair, Density};
 use super::hold::{image_distances, Dim, FohKernel, KernelError};
-use super::quadrature::{assemble, Clustered, Ends, Gauss, Moments};
+use super::quadrature::{
+    assemble, chebyshev, chebyshev_fit, Clustered, Ends, Gauss, Moments, BLOCK_POINTS,
+};
 use crate::medium::{Geometry, Medium};
-use crate::special::{poly_exp_moment, si_complement, sinc};
+use crate::special::{poly_exp_moment_sc, si_complement, sinc};
 
 /// At most this many sources per contact pair.
 const MAX_IMAGES: usize = 4000;
@@ -63,8 +65,12 @@ const MAX_EVALUATIONS: f64 = 3e9;
 const NT: usize = 8;
 /// Legendre degree of the foundation remainder's product rules.
 const LEG: usize = 16;
-/// Steps per block of the foundation remainder's product rule.
-const BLOCK_STEPS: usize = 64;
+/// Steps per block of the foundation remainder's product rule (at most
+/// tau / 2 long). Each remainder value costs 24 kernel values per block
+/// behind it and 8 per step of the block holding it, so ~sqrt(3 N) steps
+/// (N the run's) is cheapest: 160 for 1e4 steps, where 64 took 1.4x longer
+/// (coefficients equal to 1.2e-14, the kernel's own estimate 9.5e-15).
+const BLOCK_STEPS: usize = 160;
 
 #[derive(Debug, Clone, Copy)]
 struct Plate {
@@ -189,8 +195,17 @@ fn h0_total(p: &Plate, sources: &[Source], t: f64, rules: &SpaceRules) -> f64 {
 /// recurrence where it is stable (x > n), Miller's downward recurrence
 /// normalised by j_0 or j_1 otherwise (the recurrence of Abramowitz &
 /// Stegun 10.1.19).
+#[cfg(test)]
 fn spherical_bessel(n: usize, x: f64) -> Vec<f64> {
     let mut j = vec![0.0; n + 1];
+    spherical_bessel_into(x, &mut j);
+    j
+}
+
+/// `spherical_bessel` into `j` (j_0..j_n, n = j.len() - 1), allocation-free
+/// for n <= 20 (the downward recurrence's start on the stack).
+fn spherical_bessel_into(x: f64, j: &mut [f64]) {
+    let n = j.len() - 1;
     if x < 0.5 {
         for (k, jk) in j.iter_mut().enumerate() {
             // x^k/(2k+1)!! sum_m (-x^2/2)^m / (m! (2k+3)(2k+5)...(2k+2m+1))
@@ -206,7 +221,7 @@ fn spherical_bessel(n: usize, x: f64) -> Vec<f64> {
             }
             *jk = lead * s;
         }
-        return j;
+        return;
     }
     let (sx, cx) = x.sin_cos();
     let j0 = sx / x;
@@ -219,10 +234,18 @@ fn spherical_bessel(n: usize, x: f64) -> Vec<f64> {
         for k in 1..n {
             j[k + 1] = (2 * k + 1) as f64 / x * j[k] - j[k - 1];
         }
-        return j;
+        return;
     }
+    // here x <= n: the start sits below 2n + 22
     let top = n + 20 + x as usize;
-    let mut f = vec![0.0; top + 2];
+    let mut stack = [0.0; 64];
+    let mut heap = Vec::new();
+    let f: &mut [f64] = if top + 2 <= stack.len() {
+        &mut stack[..top + 2]
+    } else {
+        heap.resize(top + 2, 0.0);
+        &mut heap
+    };
     f[top] = 1e-300;
     for k in (1..=top).rev() {
         f[k - 1] = (2 * k + 1) as f64 / x * f[k] - f[k + 1];
@@ -240,7 +263,6 @@ fn spherical_bessel(n: usize, x: f64) -> Vec<f64> {
     for k in 0..=n {
         j[k] = f[k] * scale;
     }
-    j
 }
 
 /// Step weights of the five FOH moments as quadratics c0 + c1 xi + c2 xi^2.
@@ -263,7 +285,7 @@ struct KSpace {
 
 /// int_0^inf J0(k d) D(k a)^2 k (time moment)/w dk / (2 pi rho h), summed
 /// over the sources that start within the first k0 steps, by Gauss on
-/// panels one oscillation long, up to a cut-off past which the only
+/// panels two oscillations long, up to a cut-off past which the only
 /// non-oscillating part - the driving point's D^2 ~ 4/(pi x^3) against
 /// w(0)/w^2 - is added in closed form.
 fn kspace(p: &Plate, sources: &[&Source], dt: f64, n_foh: usize, t_leg: f64) -> KSpace {
@@ -279,7 +301,9 @@ fn kspace(p: &Plate, sources: &[&Source], dt: f64, n_foh: usize, t_leg: f64) -> 
     let mut panels = Vec::new();
     let mut q = 0.0;
     while q < q_max {
-        let len = (2.0 * PI / rate(q)).min(q_max - q);
+        // two periods of the fastest oscillation: 16-point Gauss errs
+        // ~(e kappa / 4n)^2n = 4e-19 there (kappa = 2 pi per half panel)
+        let len = (4.0 * PI / rate(q)).min(q_max - q);
         panels.push((q, q + len));
         q += len;
     }
@@ -312,14 +336,14 @@ fn kspace(p: &Plate, sources: &[&Source], dt: f64, n_foh: usize, t_leg: f64) -> 
                     let om = (om0 * om0 + p.w0 * p.w0).sqrt();
                     // FOH moments of sin(om t)/om on steps k: dt Im[e^{i om t_k} E_w(om dt)]/om
                     let xs = om * dt;
-                    let e: Vec<(f64, f64)> =
-                        WEIGHTS.iter().map(|c| poly_exp_moment(*c, xs)).collect();
                     let (s1, c1) = xs.sin_cos();
+                    let e: [(f64, f64); 5] =
+                        std::array::from_fn(|j| poly_exp_moment_sc(WEIGHTS[j], xs, (s1, c1)));
                     let (mut sk, mut ck) = (0.0f64, 1.0f64);
-                    for (k, mk) in mom.iter_mut().enumerate() {
-                        let tk = k as f64 * dt;
-                        // sin(om t_k)/om = t_k sinc(om t_k); Im E / om = dt (Im E / xs)
-                        let s_over = tk * sinc(om * tk);
+                    for mk in mom.iter_mut() {
+                        // sin(om t_k)/om from the rotation (relative error
+                        // ~k ulps, none of the cancellation sin(x)/x has not)
+                        let s_over = sk / om;
                         for (j, &(re, im)) in e.iter().enumerate() {
                             let im_over = if xs > 1e-300 {
                                 im / xs
@@ -336,7 +360,8 @@ fn kspace(p: &Plate, sources: &[&Source], dt: f64, n_foh: usize, t_leg: f64) -> 
                     // (T^2/2) sin(theta + j pi/2) j_j(theta)/theta, theta = om0 T/2
                     if t_leg > 0.0 {
                         let th = 0.5 * om0 * t_leg;
-                        let jj = spherical_bessel(LEG, th);
+                        let mut jj = [0.0; LEG + 1];
+                        spherical_bessel_into(th, &mut jj);
                         let (st, ct) = th.sin_cos();
                         for (j, lj) in leg.iter_mut().enumerate() {
                             let over = if j == 0 {
@@ -832,17 +857,35 @@ fn pair_moments(
     };
     let rules = SpaceRules::new(32);
     let g = Gauss::new(NT);
-    // time pass: h0 at the nodes of every piece of steps k0..n
+    // time pass: h0 at the nodes of every piece of steps k0..n, from one
+    // interpolant per block of steps where h0 is smooth there
+    let blocks: Vec<usize> = (k0..n).step_by(SMOOTH_STEPS).collect();
+    let smooth: Vec<Option<[f64; BLOCK_POINTS]>> = blocks
+        .par_iter()
+        .map(|&kb| smooth_h0(p, sources, &rules, kb, (kb + SMOOTH_STEPS).min(n), dt))
+        .collect();
     let steps_td: Vec<usize> = (k0..n).collect();
     let pieces: Vec<Vec<Piece>> = steps_td
         .par_iter()
         .map(|&k| {
+            let b = (k - k0) / SMOOTH_STEPS;
+            let block = smooth[b].as_ref().map(|c| {
+                let (lo, hi) = (
+                    blocks[b] as f64 * dt,
+                    ((blocks[b] + SMOOTH_STEPS).min(n)) as f64 * dt,
+                );
+                (c, 0.5 * (lo + hi), 0.5 * (hi - lo))
+            });
             step_pieces(sources, k, dt, t_min)
                 .into_iter()
                 .map(|(a, b)| {
                     let mut v = [0.0; NT];
                     for (vi, x) in v.iter_mut().zip(&g.x) {
-                        *vi = h0_total(p, sources, a + (b - a) * x, &rules);
+                        let t = a + (b - a) * x;
+                        *vi = match block {
+                            Some((c, mid, half)) => chebyshev(c, (t - mid) / half),
+                            None => h0_total(p, sources, t, &rules),
+                        };
                     }
                     Piece { a, b, v }
                 })
@@ -914,6 +957,44 @@ fn pair_moments(
         }
     }
     Ok((mom, err))
+}
+
+/// Steps per block of the time pass's interpolants (`smooth_h0`).
+const SMOOTH_STEPS: usize = 256;
+
+/// h0 on steps kb..ke as one Chebyshev interpolant (`chebyshev_fit`), where
+/// it is smooth there: every source active through the block (none starts
+/// within a block length of it), t = 0 (h0's essential singularity) at
+/// least two block lengths away, and each source's phase r^2 / (4
+/// sqrt(beta) t), r = d + 2a its farthest point, turning by at most 4 rad
+/// over it. Behind its early oscillation a plate's response is a slow
+/// decay, so a block of hundreds of steps takes 24 values of h0 instead
+/// of 8 per step. The interpolant's tail decides (`BLOCK_TAIL`), and the
+/// error estimate's spatial check samples interpolated nodes too.
+fn smooth_h0(
+    p: &Plate,
+    sources: &[Source],
+    rules: &SpaceRules,
+    kb: usize,
+    ke: usize,
+    dt: f64,
+) -> Option<[f64; BLOCK_POINTS]> {
+    if ke < kb + 32 {
+        return None;
+    }
+    let (lo, hi) = (kb as f64 * dt, ke as f64 * dt);
+    let len = hi - lo;
+    if lo < 2.0 * len {
+        return None;
+    }
+    let clear = sources.iter().all(|src| {
+        let r = src.d + 2.0 * p.a;
+        src.start <= lo - len && r * r / (4.0 * p.sb) * (1.0 / lo - 1.0 / hi) <= 4.0
+    });
+    if !clear {
+        return None;
+    }
+    chebyshev_fit(|t| h0_total(p, sources, t, rules), lo, hi)
 }
 
 /// h at the time nodes with the foundation, h = h0 - int_0^t K(t, s) h0(s) ds,

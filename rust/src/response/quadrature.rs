@@ -361,7 +361,7 @@ pub fn interval_moments(
 }
 
 /// Chebyshev points of a smooth block (`smooth_block`).
-const BLOCK_POINTS: usize = 24;
+pub(crate) const BLOCK_POINTS: usize = 24;
 /// A block is taken from its interpolant when the interpolant's last three
 /// Chebyshev coefficients are below this fraction of its largest.
 const BLOCK_TAIL: f64 = 1e-13;
@@ -379,12 +379,21 @@ fn smooth_block(h: &dyn Response, sing: &[f64], t0: f64, t1: f64) -> Option<[f64
     if !clear || h.start() > t0 - len || h.bandwidth() * len > 4.0 {
         return None;
     }
+    chebyshev_fit(|t| h.value(t), t0, t1)
+}
+
+/// The Chebyshev coefficients on [t0, t1] of f's interpolant at 24
+/// Chebyshev points, if its last three coefficients show it converged
+/// (below `BLOCK_TAIL` of the largest).
+pub(crate) fn chebyshev_fit(
+    f: impl Fn(f64) -> f64,
+    t0: f64,
+    t1: f64,
+) -> Option<[f64; BLOCK_POINTS]> {
     let n = BLOCK_POINTS;
-    let (mid, half) = (0.5 * (t0 + t1), 0.5 * len);
+    let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
     let angle = |j: usize| std::f64::consts::PI * (j as f64 + 0.5) / n as f64;
-    let f: Vec<f64> = (0..n)
-        .map(|j| h.value(mid + half * angle(j).cos()))
-        .collect();
+    let f: Vec<f64> = (0..n).map(|j| f(mid + half * angle(j).cos())).collect();
     let mut c = [0.0; BLOCK_POINTS];
     for (k, ck) in c.iter_mut().enumerate() {
         let s: f64 = f
@@ -402,7 +411,7 @@ fn smooth_block(h: &dyn Response, sing: &[f64], t0: f64, t1: f64) -> Option<[f64
 
 /// sum c_k T_k(x) (Clenshaw).
 #[inline]
-fn chebyshev(c: &[f64; BLOCK_POINTS], x: f64) -> f64 {
+pub(crate) fn chebyshev(c: &[f64; BLOCK_POINTS], x: f64) -> f64 {
     let (mut b1, mut b2) = (0.0, 0.0);
     for &ck in c[1..].iter().rev() {
         let b0 = 2.0 * x * b1 - b2 + ck;
