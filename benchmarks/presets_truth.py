@@ -95,7 +95,7 @@ def modal(scene: dict, name: str) -> dict:
     return out
 
 
-def runs(name: str) -> list[tuple[str, dict]]:
+def runs(name: str, presets_only: bool = False) -> list[tuple[str, dict]]:
     base = base_scene(name)
     out: list[tuple[str, dict]] = []
     for preset in ("fast", "balanced", "reference"):
@@ -106,7 +106,7 @@ def runs(name: str) -> list[tuple[str, dict]]:
         s = modal(base, name)
         s["solver"] = {"accuracy": preset}
         out.append((f"{preset}, modes", s))
-    for method in ("iterative", "splitting", "splitting4", "graded4", "graded6", "adaptive"):
+    for method in () if presets_only else ("iterative", "splitting", "splitting4", "graded4", "graded6", "adaptive"):
         s = modal(base, name)
         s["solver"] = {"method": method, "accuracy": "balanced"}
         out.append((f"{method}, balanced modes", s))
@@ -157,9 +157,7 @@ def main() -> None:
     paper_seconds = None
     for name in scenes:
         limit = LIMITS[name] if name != "string" else string_limit()
-        for label, scene in runs(name):
-            if args.presets and "balanced modes" in label:
-                continue
+        for label, scene in runs(name, args.presets):
             r = run_one(scene)
             if "failed" in r:
                 print(f"| {name} | {label} | refused or failed: {r['failed']} |", flush=True)

@@ -222,42 +222,13 @@ pub fn solve_contacts(
     tol: f64,
     max_it: u32,
 ) -> SolveInfo {
-    let nc = x.len();
-    let mut total = 0u32;
-    let mut residual = 0.0f64;
-    for _sweep in 0..max_it {
-        let mut change = 0.0f64;
-        let mut scale = 0.0f64;
-        for j in 0..nc {
-            let mut xj = x[j];
-            for i in 0..nc {
-                if i != j {
-                    xj -= d[(j, i)] * f[i];
-                }
-            }
-            let (dj, info) = solve_overlap(xj, d[(j, j)] * k[j], tol, max_it);
-            total += info.iterations;
-            residual = residual.max(info.residual);
-            let fj = hertz_force(k[j], dj);
-            change = change.max((fj - f[j]).abs());
-            scale = scale.max(fj);
-            f[j] = fj;
-        }
-        if nc == 1 || change <= tol * scale {
-            break;
-        }
-    }
-    for j in 0..nc {
-        let mut dj = x[j];
-        for i in 0..nc {
-            dj -= d[(j, i)] * f[i];
-        }
-        overlaps[j] = dj;
-    }
-    SolveInfo {
-        iterations: total,
-        residual,
-    }
+    let info = gauss_seidel(f, tol, max_it, |j, f| {
+        let xj = minus_others(x[j], d, j, f);
+        let (dj, info) = solve_overlap(xj, d[(j, j)] * k[j], tol, max_it);
+        (hertz_force(k[j], dj), info)
+    });
+    minus_all(x, d, f, overlaps);
+    info
 }
 
 /// The boundary contacts' viscous side (`solve_contacts_damped`): each
@@ -287,29 +258,43 @@ pub fn solve_contacts_damped(
     tol: f64,
     max_it: u32,
 ) -> SolveInfo {
-    let nc = x.len();
+    let c = closing.c;
+    let info = gauss_seidel(f, tol, max_it, |j, f| {
+        let xj = minus_others(x[j], d, j, f);
+        let rj = minus_others(closing.rate[j], c, j, f);
+        hc_root(
+            xj,
+            d[(j, j)],
+            rj,
+            c[(j, j)],
+            k[j],
+            closing.alpha[j],
+            (tol, max_it),
+        )
+    });
+    minus_all(x, d, f, overlaps);
+    minus_all(closing.rate, c, f, rates);
+    info
+}
+
+/// Nonlinear Gauss-Seidel over the chains: each sweep sets every f_j to
+/// `solve(j, f)` (a scalar solve against the others' current forces) until
+/// no force changes by more than `tol` of the largest; one chain is one
+/// solve. The scalar solves' iterations add up, their residuals take the max.
+pub(crate) fn gauss_seidel(
+    f: &mut [f64],
+    tol: f64,
+    max_it: u32,
+    mut solve: impl FnMut(usize, &[f64]) -> (f64, SolveInfo),
+) -> SolveInfo {
+    let nc = f.len();
     let mut total = 0u32;
     let mut residual = 0.0f64;
     for _sweep in 0..max_it {
         let mut change = 0.0f64;
         let mut scale = 0.0f64;
         for j in 0..nc {
-            let (mut xj, mut rj) = (x[j], closing.rate[j]);
-            for i in 0..nc {
-                if i != j {
-                    xj -= d[(j, i)] * f[i];
-                    rj -= closing.c[(j, i)] * f[i];
-                }
-            }
-            let (fj, info) = hc_root(
-                xj,
-                d[(j, j)],
-                rj,
-                closing.c[(j, j)],
-                k[j],
-                closing.alpha[j],
-                (tol, max_it),
-            );
+            let (fj, info) = solve(j, f);
             total += info.iterations;
             residual = residual.max(info.residual);
             change = change.max((fj - f[j]).abs());
@@ -320,18 +305,32 @@ pub fn solve_contacts_damped(
             break;
         }
     }
-    for j in 0..nc {
-        let (mut dj, mut rj) = (x[j], closing.rate[j]);
-        for i in 0..nc {
-            dj -= d[(j, i)] * f[i];
-            rj -= closing.c[(j, i)] * f[i];
-        }
-        overlaps[j] = dj;
-        rates[j] = rj;
-    }
     SolveInfo {
         iterations: total,
         residual,
+    }
+}
+
+/// start - sum_{i != j} m[j, i] f_i.
+#[inline]
+fn minus_others(start: f64, m: &nalgebra::DMatrix<f64>, j: usize, f: &[f64]) -> f64 {
+    let mut v = start;
+    for (i, fi) in f.iter().enumerate() {
+        if i != j {
+            v -= m[(j, i)] * fi;
+        }
+    }
+    v
+}
+
+/// out = x - m f.
+fn minus_all(x: &[f64], m: &nalgebra::DMatrix<f64>, f: &[f64], out: &mut [f64]) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let mut v = x[j];
+        for (i, fi) in f.iter().enumerate() {
+            v -= m[(j, i)] * fi;
+        }
+        *o = v;
     }
 }
 

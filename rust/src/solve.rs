@@ -342,34 +342,10 @@ fn advance(
     };
     let mut stats = summarize(model, solver, &s, coarser.as_ref(), &book, wall);
     stepper.report(model, solver, &s, n, &mut stats);
-    warn_of_kernel(&mut stats);
     Ok(Output {
         tables: rec.finish(),
         stats,
     })
-}
-
-/// Above this relative error estimate of its response kernel a run's
-/// summary warns: the kernels of practice estimate 1e-16 to 1e-11, and an
-/// estimate this large means the quadrature did not resolve the medium
-/// (as a plate on a stiff foundation, w0 a^2 / sqrt(D / rho h) >> 1).
-pub const KERNEL_ERROR_WARN: f64 = 1e-6;
-
-/// A warning in the summary when the response kernel's own error estimate
-/// is above `KERNEL_ERROR_WARN`: every figure of the run carries an error
-/// of that order.
-fn warn_of_kernel(stats: &mut Map<String, Value>) {
-    let Some(err) = stats.get("kernel_error").and_then(Value::as_f64) else {
-        return;
-    };
-    if err > KERNEL_ERROR_WARN {
-        let text = format!(
-            "the response kernel's own error estimate is {err:.2e} (relative): the run's figures carry an error of that order; a bounded boundary with boundary.representation = \"modes\" runs without that kernel"
-        );
-        if let Some(Value::Array(w)) = stats.get_mut("warnings") {
-            w.push(json!(text));
-        }
-    }
 }
 
 /// The run's summary; `coarser`, for an extrapolated run, is the same

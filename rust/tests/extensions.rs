@@ -385,33 +385,12 @@ fn new_keys_are_refused_where_they_do_not_apply() {
 }
 
 fn bead_on_a_bed(method: &str, boundary_restitution: &str) -> String {
-    format!(
-        r#"
-t_end = 8.0
-[boundary]
-kind = "membrane"
-size = [40.0, 40.0]
-density = 0.1
-tension = 0.1
-foundation = 1e6
-modes = [32, 32]
-patch_radius = 2.0
-[[chains]]
-kind = "homogeneous"
-granules = 1
-heavy_mass = 1.0
-stiffness = 1.0
-velocity = 1.0
-restitution = 0.9
-restitution_speed = 1.0
-{boundary_restitution}
-[solver]
-method = "{method}"
-dt = 0.001
-[output]
-every = 1
-granules = true
-"#
+    bead(
+        8.0,
+        "kind = \"membrane\"\nsize = [40.0, 40.0]\ndensity = 0.1\ntension = 0.1\nfoundation = 1e6\nmodes = [32, 32]\npatch_radius = 2.0",
+        &format!("restitution = 0.9\nrestitution_speed = 1.0\n{boundary_restitution}"),
+        &format!("method = \"{method}\"\ndt = 0.001"),
+        "every = 1\ngranules = true",
     )
 }
 

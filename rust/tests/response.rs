@@ -189,30 +189,14 @@ fn a_stiff_foundation_returns_the_impact_energy() {
         ("string", "[0.0]", 1e2),
         ("string", "[0.0]", 1e4),
     ] {
-        let out = run(&format!(
-            r#"
-t_end = 8.0
-[boundary]
-kind = "{kind}"
-load = "disk"
-unbounded = true
-density = 0.1
-tension = 0.1
-foundation = {foundation}
-patch_radius = 2.0
-[[chains]]
-kind = "homogeneous"
-granules = 1
-heavy_mass = 1.0
-stiffness = 1.0
-velocity = 1.0
-at = {at}
-[solver]
-method = "iterative"
-dt = 0.001
-[output]
-every = 100
-"#
+        let out = run(&bead(
+            8.0,
+            &format!(
+                "kind = \"{kind}\"\nload = \"disk\"\nunbounded = true\ndensity = 0.1\ntension = 0.1\nfoundation = {foundation}\npatch_radius = 2.0"
+            ),
+            &format!("at = {at}"),
+            "method = \"iterative\"\ndt = 0.001",
+            "every = 100",
         ));
         let (reflected, kernel) = (out.stat("reflected_fraction"), out.stat("kernel_error"));
         println!(
@@ -226,6 +210,16 @@ every = 100
     }
 }
 
+fn bead_on_a_plate(foundation: f64) -> String {
+    bead(
+        4.0,
+        &format!("kind = \"plate\"\nunbounded = true\ndensity = 0.1\nbending_stiffness = 0.1\nfoundation = {foundation}\nload = \"disk\"\npatch_radius = 2.0"),
+        "at = [0.0, 0.0]",
+        "method = \"iterative\"\ndt = 0.02",
+        "every = 100",
+    )
+}
+
 /// The exact plate kernel does not resolve a stiff foundation (w0 a^2 /
 /// sqrt(D / rho h) = 1e3 here): its own error estimate reads ~1, and the
 /// run says so in its warnings instead of handing back a reflected
@@ -233,31 +227,12 @@ every = 100
 /// w0 should leave with all of it) as if it were a result.
 #[test]
 fn an_unresolved_kernel_is_a_warning() {
-    let out = run(r#"
-t_end = 4.0
-[boundary]
-kind = "plate"
-unbounded = true
-density = 0.1
-bending_stiffness = 0.1
-foundation = 1e4
-load = "disk"
-patch_radius = 2.0
-[[chains]]
-kind = "homogeneous"
-granules = 1
-heavy_mass = 1.0
-stiffness = 1.0
-velocity = 1.0
-at = [0.0, 0.0]
-[solver]
-method = "iterative"
-dt = 0.02
-[output]
-every = 100
-"#);
+    let out = run(&bead_on_a_plate(1e4));
     let err = out.stat("kernel_error");
-    assert!(err > granrs::solve::KERNEL_ERROR_WARN, "kernel error {err}");
+    assert!(
+        err > granrs::stepper::KERNEL_ERROR_WARN,
+        "kernel error {err}"
+    );
     let warned = out.stats["warnings"].as_array().is_some_and(|w| {
         w.iter().any(|x| {
             x.as_str()
@@ -266,29 +241,7 @@ every = 100
     });
     assert!(warned, "{:?}", out.stats["warnings"]);
     // and the bead on a plate the kernel resolves (foundation 1e-3) does not warn
-    let quiet = run(r#"
-t_end = 4.0
-[boundary]
-kind = "plate"
-unbounded = true
-density = 0.1
-bending_stiffness = 0.1
-foundation = 1e-3
-load = "disk"
-patch_radius = 2.0
-[[chains]]
-kind = "homogeneous"
-granules = 1
-heavy_mass = 1.0
-stiffness = 1.0
-velocity = 1.0
-at = [0.0, 0.0]
-[solver]
-method = "iterative"
-dt = 0.02
-[output]
-every = 100
-"#);
+    let quiet = run(&bead_on_a_plate(1e-3));
     assert!(quiet.stat("kernel_error") < 1e-10);
     assert_eq!(quiet.stats["warnings"].as_array().map(Vec::len), Some(0));
 }

@@ -48,9 +48,7 @@ use rayon::prelude::*;
 
 use super::density::{disk_pair, Density};
 use super::hold::{image_distances, Dim, FohKernel, KernelError};
-use super::quadrature::{
-    assemble, chebyshev, chebyshev_fit, Clustered, Ends, Gauss, Moments, BLOCK_POINTS,
-};
+use super::quadrature::{assemble, Clustered, Ends, Gauss, Interpolant, Moments};
 use crate::medium::{Geometry, Medium};
 use crate::special::{poly_exp_moment_sc, si_complement, sinc};
 
@@ -860,7 +858,7 @@ fn pair_moments(
     // time pass: h0 at the nodes of every piece of steps k0..n, from one
     // interpolant per block of steps where h0 is smooth there
     let blocks: Vec<usize> = (k0..n).step_by(SMOOTH_STEPS).collect();
-    let smooth: Vec<Option<[f64; BLOCK_POINTS]>> = blocks
+    let smooth: Vec<Option<Interpolant>> = blocks
         .par_iter()
         .map(|&kb| smooth_h0(p, sources, &rules, kb, (kb + SMOOTH_STEPS).min(n), dt))
         .collect();
@@ -868,14 +866,7 @@ fn pair_moments(
     let pieces: Vec<Vec<Piece>> = steps_td
         .par_iter()
         .map(|&k| {
-            let b = (k - k0) / SMOOTH_STEPS;
-            let block = smooth[b].as_ref().map(|c| {
-                let (lo, hi) = (
-                    blocks[b] as f64 * dt,
-                    ((blocks[b] + SMOOTH_STEPS).min(n)) as f64 * dt,
-                );
-                (c, 0.5 * (lo + hi), 0.5 * (hi - lo))
-            });
+            let block = smooth[(k - k0) / SMOOTH_STEPS].as_ref();
             step_pieces(sources, k, dt, t_min)
                 .into_iter()
                 .map(|(a, b)| {
@@ -883,7 +874,7 @@ fn pair_moments(
                     for (vi, x) in v.iter_mut().zip(&g.x) {
                         let t = a + (b - a) * x;
                         *vi = match block {
-                            Some((c, mid, half)) => chebyshev(c, (t - mid) / half),
+                            Some(h0) => h0.at(t),
                             None => h0_total(p, sources, t, &rules),
                         };
                     }
@@ -962,7 +953,7 @@ fn pair_moments(
 /// Steps per block of the time pass's interpolants (`smooth_h0`).
 const SMOOTH_STEPS: usize = 256;
 
-/// h0 on steps kb..ke as one Chebyshev interpolant (`chebyshev_fit`), where
+/// h0 on steps kb..ke as one Chebyshev interpolant (`Interpolant`), where
 /// it is smooth there: every source active through the block (none starts
 /// within a block length of it), t = 0 (h0's essential singularity) at
 /// least two block lengths away, and each source's phase r^2 / (4
@@ -978,7 +969,7 @@ fn smooth_h0(
     kb: usize,
     ke: usize,
     dt: f64,
-) -> Option<[f64; BLOCK_POINTS]> {
+) -> Option<Interpolant> {
     if ke < kb + 32 {
         return None;
     }
@@ -994,7 +985,7 @@ fn smooth_h0(
     if !clear {
         return None;
     }
-    chebyshev_fit(|t| h0_total(p, sources, t, rules), lo, hi)
+    Interpolant::fit(|t| h0_total(p, sources, t, rules), lo, hi)
 }
 
 /// h at the time nodes with the foundation, h = h0 - int_0^t K(t, s) h0(s) ds,

@@ -361,7 +361,7 @@ pub fn interval_moments(
 }
 
 /// Chebyshev points of a smooth block (`smooth_block`).
-pub(crate) const BLOCK_POINTS: usize = 24;
+const BLOCK_POINTS: usize = 24;
 /// A block is taken from its interpolant when the interpolant's last three
 /// Chebyshev coefficients are below this fraction of its largest.
 const BLOCK_TAIL: f64 = 1e-13;
@@ -373,25 +373,50 @@ const BLOCK_TAIL: f64 = 1e-13;
 /// Behind a wave's front a response is an analytic oscillation at the
 /// foundation frequency, so a block of hundreds of steps is one
 /// interpolant of 24 values of h instead of 2-6 per step.
-fn smooth_block(h: &dyn Response, sing: &[f64], t0: f64, t1: f64) -> Option<[f64; BLOCK_POINTS]> {
+fn smooth_block(h: &dyn Response, sing: &[f64], t0: f64, t1: f64) -> Option<Interpolant> {
     let len = t1 - t0;
     let clear = sing.iter().all(|&s| s <= t0 - len || s >= t1 + len);
     if !clear || h.start() > t0 - len || h.bandwidth() * len > 4.0 {
         return None;
     }
-    chebyshev_fit(|t| h.value(t), t0, t1)
+    Interpolant::fit(|t| h.value(t), t0, t1)
 }
 
-/// The Chebyshev coefficients on [t0, t1] of f's interpolant at 24
-/// Chebyshev points, if its last three coefficients show it converged
-/// (below `BLOCK_TAIL` of the largest).
-pub(crate) fn chebyshev_fit(
+/// f on [t0, t1] as its interpolant at 24 Chebyshev points.
+pub(crate) struct Interpolant {
+    c: [f64; BLOCK_POINTS],
+    mid: f64,
+    half: f64,
+}
+
+impl Interpolant {
+    /// The interpolant, if its last three Chebyshev coefficients show it
+    /// converged (below `BLOCK_TAIL` of the largest).
+    pub(crate) fn fit(f: impl Fn(f64) -> f64, t0: f64, t1: f64) -> Option<Interpolant> {
+        let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
+        chebyshev_coefficients(f, mid, half).map(|c| Interpolant { c, mid, half })
+    }
+
+    /// Its value at t (Clenshaw).
+    #[inline]
+    pub(crate) fn at(&self, t: f64) -> f64 {
+        let x = (t - self.mid) / self.half;
+        let (mut b1, mut b2) = (0.0, 0.0);
+        for &ck in self.c[1..].iter().rev() {
+            let b0 = 2.0 * x * b1 - b2 + ck;
+            b2 = b1;
+            b1 = b0;
+        }
+        x * b1 - b2 + self.c[0]
+    }
+}
+
+fn chebyshev_coefficients(
     f: impl Fn(f64) -> f64,
-    t0: f64,
-    t1: f64,
+    mid: f64,
+    half: f64,
 ) -> Option<[f64; BLOCK_POINTS]> {
     let n = BLOCK_POINTS;
-    let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
     let angle = |j: usize| std::f64::consts::PI * (j as f64 + 0.5) / n as f64;
     let f: Vec<f64> = (0..n).map(|j| f(mid + half * angle(j).cos())).collect();
     let mut c = [0.0; BLOCK_POINTS];
@@ -409,18 +434,6 @@ pub(crate) fn chebyshev_fit(
     (top.is_finite() && tail <= BLOCK_TAIL * top).then_some(c)
 }
 
-/// sum c_k T_k(x) (Clenshaw).
-#[inline]
-pub(crate) fn chebyshev(c: &[f64; BLOCK_POINTS], x: f64) -> f64 {
-    let (mut b1, mut b2) = (0.0, 0.0);
-    for &ck in c[1..].iter().rev() {
-        let b0 = 2.0 * x * b1 - b2 + ck;
-        b2 = b1;
-        b1 = b0;
-    }
-    x * b1 - b2 + c[0]
-}
-
 /// Moments of intervals b..e: from one interpolant where h is smooth over
 /// them (`smooth_block`), each interval then by a 4-point rule on it (its
 /// length is a small part of the block, so the rule's error is that
@@ -434,7 +447,7 @@ fn block_moments(
     gauss4: &Gauss,
 ) -> Vec<Moments> {
     let (t0, t1) = (b as f64 * dt, e as f64 * dt);
-    let Some(c) = (e - b >= 32)
+    let Some(block) = (e - b >= 32)
         .then(|| smooth_block(h, sing, t0, t1))
         .flatten()
     else {
@@ -442,13 +455,12 @@ fn block_moments(
             .map(|k| interval_moments(h, sing, k, dt, rule))
             .collect();
     };
-    let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
     (b..e)
         .map(|k| {
             let tk = k as f64 * dt;
             let mut m = [0.0; 5];
             for (x, w) in gauss4.x.iter().zip(&gauss4.w) {
-                let hv = chebyshev(&c, (tk + dt * x - mid) / half) * w * dt;
+                let hv = block.at(tk + dt * x) * w * dt;
                 let wt = weights(*x);
                 for j in 0..5 {
                     m[j] += wt[j] * hv;

@@ -171,35 +171,30 @@ impl Response for MembraneResponse {
                 // a shorter rule is as exact there (deviations 5e-16 of h
                 // on the reference membrane, dt 0.1 ... 5e-4)
                 let separated = sigma.is_finite() && !first && up != va;
-                let rule = if separated {
-                    &self.rules.separated
+                let nodes = if separated {
+                    self.rules.separated.nodes.len()
                 } else {
-                    self.rules.pick(first && left_singular, up == va && sa)
+                    self.rules.none.nodes.len()
                 };
                 // cos(w0 tau) turns through w0 |tau(up) - tau(lo_v)| on the
                 // piece; a rule resolves about n/2 radians to round-off, so
                 // a stiff foundation's oscillation is cut into parts that
                 // each turn less (one part whenever w0 a / c is small)
                 let turn = self.oscillation * (self.tau_at(up, ct) - self.tau_at(lo_v, ct)).abs();
-                let parts = (turn / (0.5 * rule.nodes.len() as f64)).ceil().max(1.0);
-                if parts <= 1.0 {
-                    acc += rule.integrate(lo_v, up, |v, _, _| f(v, v - vb));
-                } else {
-                    let parts = parts.min(1e6) as usize;
-                    let step = (up - lo_v) / parts as f64;
-                    for p in 0..parts {
-                        let a = lo_v + p as f64 * step;
-                        let b = if p + 1 == parts { up } else { a + step };
-                        let part_rule = if separated {
-                            &self.rules.separated
-                        } else {
-                            self.rules.pick(
-                                p == 0 && first && left_singular,
-                                p + 1 == parts && up == va && sa,
-                            )
-                        };
-                        acc += part_rule.integrate(a, b, |v, _, _| f(v, v - vb));
-                    }
+                let parts = (turn / (0.5 * nodes as f64)).ceil().clamp(1.0, 1e6) as usize;
+                let step = (up - lo_v) / parts as f64;
+                for p in 0..parts {
+                    let a = lo_v + p as f64 * step;
+                    let b = if p + 1 == parts { up } else { a + step };
+                    let rule = if separated {
+                        &self.rules.separated
+                    } else {
+                        self.rules.pick(
+                            p == 0 && first && left_singular,
+                            p + 1 == parts && up == va && sa,
+                        )
+                    };
+                    acc += rule.integrate(a, b, |v, _, _| f(v, v - vb));
                 }
                 if !first {
                     len *= 2.0;

@@ -36,6 +36,8 @@ pub struct Damping {
     contacts: Vec<(usize, f64, Site)>,
     /// Per chain: the alpha of its flexible boundary contact (0: elastic).
     flexible: Vec<f64>,
+    /// Whether any of them dissipates (asked at every stage).
+    on_boundary: bool,
     /// (tau/2) a of the stage's opening kick, per granule.
     dv: Vec<f64>,
     /// The exact kick's scratch (`kick`), per granule: the contact force's
@@ -89,6 +91,7 @@ impl Damping {
         let n = model.granules() + 1;
         Some(Damping {
             contacts,
+            on_boundary: flexible.iter().any(|&a| a > 0.0),
             flexible,
             dv: vec![0.0; n],
             gamma: vec![0.0; n],
@@ -265,7 +268,7 @@ impl Damping {
 
     /// Whether some chain's flexible boundary contact dissipates.
     pub fn on_boundary(&self) -> bool {
-        self.flexible.iter().any(|&a| a > 0.0)
+        self.on_boundary
     }
 
     /// At the end of a step: the chains' elastic energy from the overlaps,

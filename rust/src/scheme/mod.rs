@@ -536,7 +536,7 @@ fn boundary_contacts(
 /// solution's closing speeds) have one entry per chain.
 pub(crate) struct BoundaryClosing {
     v: Vec<f64>,
-    pub rates: Vec<f64>,
+    rates: Vec<f64>,
 }
 
 impl BoundaryClosing {
@@ -589,29 +589,20 @@ pub(crate) fn solve_boundary(
     (tol, max_it): (f64, u32),
     stats: &mut SolveStats,
 ) -> Result<(), RunError> {
-    let info = match closing {
-        None => {
-            let info = crate::contact::solve_contacts(d, x, kb, f, overlap, tol, max_it);
-            for (j, fj) in f.iter_mut().enumerate() {
-                // set_boundary_contact recomputes F from d; keep them identical
-                *fj = set_boundary_contact(model, s, j, overlap[j]);
-            }
-            info
-        }
+    let mut closing = closing;
+    let info = match &mut closing {
+        None => crate::contact::solve_contacts(d, x, kb, f, overlap, tol, max_it),
         Some((closing, rates)) => {
-            let info = crate::contact::solve_contacts_damped(
-                d, x, kb, &closing, f, overlap, rates, tol, max_it,
-            );
-            for (j, fj) in f.iter_mut().enumerate() {
-                *fj = set_boundary_contact(model, s, j, overlap[j]);
-                if closing.alpha[j] > 0.0 {
-                    *fj = crate::contact::hc_force(*fj, closing.alpha[j], rates[j]);
-                    s.f[model.chains[j].last()] = *fj;
-                }
-            }
-            info
+            crate::contact::solve_contacts_damped(d, x, kb, closing, f, overlap, rates, tol, max_it)
         }
     };
+    for (j, fj) in f.iter_mut().enumerate() {
+        // the state's force is recomputed from d; keep the two identical
+        let (alpha, rate) = closing
+            .as_ref()
+            .map_or((0.0, 0.0), |(c, rates)| (c.alpha[j], rates[j]));
+        *fj = set_boundary_contact_hc(model, s, j, overlap[j], alpha, rate);
+    }
     // converged: the residual the solve was asked for, or 1e-6 when it asked
     // for less (a solve that stalls on round-off short of 1e-12 is kept)
     if !info.residual.is_finite() || info.residual > tol.max(1e-6) {
@@ -633,10 +624,30 @@ pub(crate) fn solve_boundary(
 /// Set the boundary contact of chain `c` from its overlap.
 #[inline]
 pub(crate) fn set_boundary_contact(model: &Model, s: &mut State, c: usize, d: f64) -> f64 {
+    set_boundary_contact_hc(model, s, c, d, 0.0, 0.0)
+}
+
+/// The same with the Hunt-Crossley law of constant `alpha` at closing
+/// speed `rate` (alpha 0: elastic); the interface keeps the elastic
+/// potential.
+#[inline]
+pub(crate) fn set_boundary_contact_hc(
+    model: &Model,
+    s: &mut State,
+    c: usize,
+    d: f64,
+    alpha: f64,
+    rate: f64,
+) -> f64 {
     let last = model.chains[c].last();
-    let f = hertz_force(model.k[last], d);
+    let f_el = hertz_force(model.k[last], d);
+    let f = if alpha > 0.0 {
+        crate::contact::hc_force(f_el, alpha, rate)
+    } else {
+        f_el
+    };
     s.d[last] = d;
     s.f[last] = f;
-    s.interface[c] = hertz_potential(f, d);
+    s.interface[c] = hertz_potential(f_el, d);
     f
 }

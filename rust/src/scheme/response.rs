@@ -140,6 +140,9 @@ pub struct Response {
     /// w_s - H0 F0 per contact: the static part of the solve's right-hand
     /// side, the same every step.
     w_held: Vec<f64>,
+    /// G0 F0 per contact: the static part of the contact velocity's
+    /// offset (a damped boundary contact's closing speed).
+    wdot_held: Vec<f64>,
 }
 
 /// Modal amplitudes for field snapshots, from the force history alone: a
@@ -242,9 +245,13 @@ impl Response {
         let w_held = (0..nc)
             .map(|j| w_static[j] - (0..nc).map(|i| h0[(j, i)] * f_static[i]).sum::<f64>())
             .collect();
+        let g0 = m0(&kernel.g);
+        let wdot_held = (0..nc)
+            .map(|j| (0..nc).map(|i| g0[(j, i)] * f_static[i]).sum::<f64>())
+            .collect();
         Ok(Response {
             h0,
-            g0: m0(&kernel.g),
+            g0,
             q0: m0(&kernel.q),
             history,
             kernel,
@@ -266,6 +273,7 @@ impl Response {
             f_static,
             w_static,
             w_held,
+            wdot_held,
         })
     }
 
@@ -331,10 +339,9 @@ impl Response {
         }
         self.f_new.copy_from_slice(&self.f_old);
         // the contact point's end velocity is past + G0 (F - F0) (below)
-        let (past, g0, f_static) = (&self.past, &self.g0, &self.f_static);
-        let wdot_free =
-            |j: usize| past[KINDS * j + 1] - (0..nc).map(|i| g0[(j, i)] * f_static[i]).sum::<f64>();
-        let closing = damping.map(|d| self.closing.closing(model, s, d, wdot_free, g0));
+        let (past, held) = (&self.past, &self.wdot_held);
+        let wdot_free = |j: usize| past[KINDS * j + 1] - held[j];
+        let closing = damping.map(|d| self.closing.closing(model, s, d, wdot_free, &self.g0));
         solve_boundary(
             model,
             s,

@@ -752,30 +752,24 @@ impl Splitting {
     fn damped_contacts(&mut self, model: &Model, s: &mut State, d: &Damping, tau: f64) {
         let nc = model.chains.len();
         let alpha = d.boundary_closing(model, s, &mut self.v_pred);
-        for _sweep in 0..if nc == 1 { 1 } else { 100 } {
-            let mut change = 0.0f64;
-            let mut scale = 0.0f64;
-            for (j, ch) in model.chains.iter().enumerate() {
-                let f_el = crate::contact::hertz_force(model.k[ch.last()], s.d[ch.last()]);
-                if alpha[j] == 0.0 || f_el == 0.0 {
-                    continue;
-                }
-                let mut r = self.v_pred[j] - self.acc_s[j];
-                for i in 0..nc {
-                    if i != j {
-                        r -= 0.5 * tau * self.p[(j, i)] * self.f_old[i];
-                    }
-                }
-                let g = 1.5 * alpha[j] * f_el;
-                let f = ((f_el + g * r) / (1.0 + g * 0.5 * tau * self.p[(j, j)])).max(0.0);
-                change = change.max((f - self.f_old[j]).abs());
-                scale = scale.max(f);
-                self.f_old[j] = f;
-                s.f[ch.last()] = f;
+        let (v_pred, acc_s, p) = (&self.v_pred, &self.acc_s, &self.p);
+        let state: &State = s;
+        crate::contact::gauss_seidel(&mut self.f_old, 1e-15, 100, |j, f| {
+            let last = model.chains[j].last();
+            let f_el = crate::contact::hertz_force(model.k[last], state.d[last]);
+            if alpha[j] == 0.0 || f_el == 0.0 {
+                return (f[j], Default::default());
             }
-            if change <= 1e-15 * scale {
-                break;
+            let mut r = v_pred[j] - acc_s[j];
+            for i in (0..nc).filter(|&i| i != j) {
+                r -= 0.5 * tau * p[(j, i)] * f[i];
             }
+            let g = 1.5 * alpha[j] * f_el;
+            let fj = ((f_el + g * r) / (1.0 + g * 0.5 * tau * p[(j, j)])).max(0.0);
+            (fj, Default::default())
+        });
+        for (j, ch) in model.chains.iter().enumerate() {
+            s.f[ch.last()] = self.f_old[j];
         }
     }
 

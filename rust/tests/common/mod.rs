@@ -150,3 +150,28 @@ granules = false
 "#
     )
 }
+
+/// A unit bead (mass and Hertz constant 1) striking its boundary at speed
+/// 1, to `t_end`: `boundary` and `chain` are extra lines of those tables
+/// (`chain` e.g. its contact law or `at`), `solver` and `output` whole
+/// tables' lines.
+pub fn bead(t_end: f64, boundary: &str, chain: &str, solver: &str, output: &str) -> String {
+    format!(
+        r#"
+t_end = {t_end}
+[boundary]
+{boundary}
+[[chains]]
+kind = "homogeneous"
+granules = 1
+heavy_mass = 1.0
+stiffness = 1.0
+velocity = 1.0
+{chain}
+[solver]
+{solver}
+[output]
+{output}
+"#
+    )
+}
