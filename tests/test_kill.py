@@ -142,7 +142,9 @@ def test_a_run_killed_in_a_fresh_folder_leaves_no_folder_and_resumes(tmp_path: P
 def test_a_sweep_killed_half_way_keeps_every_finished_chunk(tmp_path: Path) -> None:
     scene = write_scene(tmp_path / "s.toml", t_end=400.0)
     out = tmp_path / "sweep"
+    # one point a chunk: the default would hold these cheap points in one
     args = ["sweep", str(scene), "--set", "chains.0.mass_ratio=0.2:0.9:6", "--out", str(out), "--workers", "1", "-q"]
+    args += ["--points-per-chunk", "1"]
 
     def finished() -> list[Path]:
         parts = out / "summary"

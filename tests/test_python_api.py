@@ -307,7 +307,8 @@ def test_a_failed_run_raises_run_error() -> None:
 
 def test_sweep_failed_points_are_rows_and_run_again(tmp_path: Path) -> None:
     out = tmp_path / "sw"
-    table = granrs.sweep(chain_scene(), {"solver.max_energy_error": [0.1, 1e-14]}, out=out)
+    # a point a chunk (by default these two cheap points share one)
+    table = granrs.sweep(chain_scene(), {"solver.max_energy_error": [0.1, 1e-14]}, out=out, points_per_chunk=1)
     errors = table["error"].to_list()
     assert errors[0] is None
     assert errors[1].startswith("failed") and "max_energy_error" in errors[1]
@@ -317,7 +318,7 @@ def test_sweep_failed_points_are_rows_and_run_again(tmp_path: Path) -> None:
     # a chunk with a failed point is not finished: it runs again
     parts = sorted((out / "summary").glob("chunk-*.parquet"))
     stamps = [p.stat().st_mtime_ns for p in parts]
-    granrs.sweep(chain_scene(), {"solver.max_energy_error": [0.1, 1e-14]}, out=out)
+    granrs.sweep(chain_scene(), {"solver.max_energy_error": [0.1, 1e-14]}, out=out, points_per_chunk=1)
     assert [p.stat().st_mtime_ns == s for p, s in zip(parts, stamps)] == [True, False]
 
 

@@ -671,7 +671,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--points-per-chunk",
         type=int,
         metavar="N",
-        help="points a chunk (default: the grid in at most 32 chunks; 4 per worker thread on a cluster)",
+        help="points a chunk (default: the grid in at most 32 chunks, of at least ~0.3 s of estimated work each; at least 8 chunks per worker thread on a cluster)",
     )
     sw.add_argument(
         "--scheduler",

@@ -5,8 +5,8 @@
 //! batched sweep builds every point's summary without Python; a test keeps
 //! the two equal to rounding.
 
-use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
 
 use realfft::RealFftPlanner;
 use serde_json::Value;
@@ -62,25 +62,45 @@ pub const BREATHER_KEYS: &[&str] = &[
 
 /// A summary: its fields in the order `granrs.metrics.summarize` gives them
 /// (and where each one is, so that setting the few dozen fields of a point
-/// costs no scan of them all).
+/// costs no scan of them all). The index holds each key's hash, not a copy
+/// of the key: a sweep builds one summary a point, and cloning its ~40 keys
+/// was a third of building it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Summary {
     pub fields: Vec<(String, Value)>,
-    index: HashMap<String, usize>,
+    index: HashMap<u64, usize>,
+}
+
+/// FNV-1a: the keys are short, fixed and not chosen by an adversary.
+fn key_hash(key: &str) -> u64 {
+    key.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 impl Summary {
     pub fn new(fields: Vec<(String, Value)>) -> Summary {
-        let index = fields
-            .iter()
-            .enumerate()
-            .map(|(i, (k, _))| (k.clone(), i))
-            .collect();
-        Summary { fields, index }
+        let mut s = Summary {
+            index: HashMap::with_capacity(fields.len() + SUMMARY_KEYS.len()),
+            fields,
+        };
+        for i in 0..s.fields.len() {
+            s.index.entry(key_hash(&s.fields[i].0)).or_insert(i);
+        }
+        s
+    }
+
+    fn position(&self, key: &str) -> Option<usize> {
+        match self.index.get(&key_hash(key)) {
+            Some(&i) if self.fields[i].0 == key => Some(i),
+            // two keys of one hash: the later ones are found by a scan
+            Some(_) => self.fields.iter().position(|(k, _)| k == key),
+            None => None,
+        }
     }
 
     pub fn get(&self, key: &str) -> Option<&Value> {
-        self.index.get(key).map(|&i| &self.fields[i].1)
+        self.position(key).map(|i| &self.fields[i].1)
     }
 
     fn is_null(&self, key: &str) -> bool {
@@ -89,10 +109,10 @@ impl Summary {
 
     /// Set `key` (in place when present, else at the end).
     pub fn set(&mut self, key: &str, value: Value) {
-        match self.index.get(key) {
-            Some(&i) => self.fields[i].1 = value,
+        match self.position(key) {
+            Some(i) => self.fields[i].1 = value,
             None => {
-                self.index.insert(key.to_string(), self.fields.len());
+                self.index.entry(key_hash(key)).or_insert(self.fields.len());
                 self.fields.push((key.to_string(), value));
             }
         }
@@ -451,11 +471,15 @@ pub fn dominant_frequency(t: &[f64], x: &[f64]) -> Option<f64> {
         let hann = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * n / (mf - 1.0)).cos();
         *v = (*v - (slope * n + intercept)) * hann;
     }
-    // a sweep's points have a few lengths: each thread plans each once
-    thread_local! {
-        static PLANNER: RefCell<RealFftPlanner<f64>> = RefCell::new(RealFftPlanner::new());
-    }
-    let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(m));
+    // a sweep's points have many lengths (the breather's window varies),
+    // each planned once in the process: a planner per thread was planned
+    // anew on every chunk's fresh threads, ~8 us a point
+    static PLANNER: OnceLock<Mutex<RealFftPlanner<f64>>> = OnceLock::new();
+    let fft = PLANNER
+        .get_or_init(|| Mutex::new(RealFftPlanner::new()))
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .plan_fft_forward(m);
     let mut spectrum = fft.make_output_vec();
     fft.process(&mut x, &mut spectrum).ok()?;
     let s: Vec<f64> = spectrum.iter().map(|c| c.norm()).collect();

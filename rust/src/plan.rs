@@ -206,6 +206,9 @@ pub fn tables_bytes(model: &Model, solver: &Solver) -> f64 {
         .sum()
 }
 
+/// Plans below this are not probed.
+const PROBE_BYTES: f64 = 16.0 * 1024.0 * 1024.0;
+
 /// Whether the machine can give the run its plan, asked before anything
 /// large is allocated: one fallible reservation of the plan's bytes (whose
 /// per-granule counts are rounded up from measured peaks), released at once. Reserving
@@ -236,6 +239,11 @@ pub fn probe(model: &Model, solver: &Solver, chunk: Option<usize>) -> Result<(),
             what: "the run's plan".into(),
             bytes,
         });
+    }
+    // a plan this small is not worth the map and unmap of a trial block
+    // (a few us, a tenth of a sweep point's work around its steps)
+    if bytes < PROBE_BYTES {
+        return Ok(());
     }
     let mut v: Vec<u8> = Vec::new();
     v.try_reserve_exact(bytes as usize)

@@ -2,7 +2,9 @@
 //! built, and about what `History::bytes` promises while built.
 //!
 //! Counts are kept per thread, so the harness and tests running beside each
-//! other do not show up in them.
+//! other do not show up in them. Not with the `python` feature, whose
+//! extension sets the global allocator itself.
+#![cfg(not(feature = "python"))]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -26,12 +26,19 @@ from .table import ERROR_COLUMN, POINT_COLUMN, STATUS_COLUMN, rows_to_frame
 __all__ = ["Chunk", "run_chunk", "plan_chunk_size", "failed_chunk", "MAX_CHUNKS", "TABLE_CHUNK_BYTES"]
 
 #: A sweep is cut into at most this many chunks (more on a dask cluster:
-#: four per worker thread), so that its folder holds few files whatever
+#: eight per worker thread), so that its folder holds few files whatever
 #: the number of points.
 MAX_CHUNKS = 32
 
 #: A chunk that keeps tables holds at most about this many bytes of them.
 TABLE_CHUNK_BYTES = 256 << 20
+
+#: A chunk holds at least this much work (the base scene's
+#: ``info()["work_estimate"]`` a point; a unit is ~6 ns on this project's
+#: 2-core test machine, so ~0.3 s): a chunk costs 2-4 ms of its own (the
+#: core call, its rows' table, its part file), which 32 chunks of 4000
+#: points of 0.25 ms paid 7-10% for (benchmarks/sweep_efficiency.py --scale).
+CHUNK_WORK = 5e7
 
 
 @dataclass(frozen=True)
@@ -47,10 +54,21 @@ class Chunk:
         return self.stop - self.start
 
 
-def plan_chunk_size(points: int, chunks: int, table_bytes: float | None = None) -> int:
-    """Points a chunk: ``points`` in at most ``chunks`` chunks, fewer points a
-    chunk when each keeps ``table_bytes`` of tables."""
+def plan_chunk_size(
+    points: int,
+    chunks: int,
+    table_bytes: float | None = None,
+    work: float | None = None,
+    min_chunks: int = 1,
+) -> int:
+    """Points a chunk: ``points`` in at most ``chunks`` chunks, and at least
+    :data:`CHUNK_WORK` of ``work`` (a point's) in each, but in at least
+    ``min_chunks`` chunks (a cluster's workers each get some); fewer points
+    a chunk when each keeps ``table_bytes`` of tables."""
     size = max(1, math.ceil(points / max(1, chunks)))
+    if work is not None and work > 0:
+        size = max(size, math.ceil(CHUNK_WORK / work))
+    size = min(size, max(1, math.ceil(points / max(1, min_chunks))))
     if table_bytes:
         size = min(size, max(1, int(TABLE_CHUNK_BYTES // max(1.0, table_bytes))))
     return size
@@ -60,11 +78,11 @@ def _with_swept(frame: pl.DataFrame, grid: Grid) -> pl.DataFrame:
     """``point``, the swept values (they win over summary fields of the same
     name, e.g. ``t_end``), the summary fields, ``status`` and ``error``."""
     points = frame[POINT_COLUMN].to_numpy()
-    swept = grid.columns(points)
-    gone = [POINT_COLUMN, *(k for k in grid.keys if k in frame.columns)]
-    # drop, not select: selecting the ~60 summary columns by name parsed an
-    # expression for each, a third of the Python left in a chunk
-    return pl.DataFrame([frame[POINT_COLUMN].cast(pl.Int64), *swept]).hstack(frame.drop(gone))
+    gone = {POINT_COLUMN, *grid.keys}
+    # one frame built from its columns: a drop and an hstack of frames
+    # took twice as long, a sixth of a chunk's own cost
+    rest = [s for s in frame.iter_columns() if s.name not in gone]
+    return pl.DataFrame([frame[POINT_COLUMN].cast(pl.Int64), *grid.columns(points), *rest])
 
 
 def failed_chunk(grid: Grid, chunk: Chunk, err: BaseException) -> pl.DataFrame:

@@ -130,21 +130,11 @@ class Grid:
         # anew for each chunk cost 7% of a sweep of 0.4 ms points)
         return tuple(_polars_column(key, [json_safe(v) for v in values]) for key, values in zip(self.keys, self.values))
 
-    @cached_property
-    def _value_arrays(self) -> tuple[np.ndarray | None, ...]:
-        # numeric columns without nulls gather through numpy (a polars
-        # gather cost 0.4 ms a chunk and key)
-        return tuple(
-            series.to_numpy() if series.dtype.is_numeric() and series.null_count() == 0 else None
-            for series in self._value_series
-        )
-
     def columns(self, points: np.ndarray) -> list[pl.Series]:
         """The swept values at ``points``, one typed column per key."""
-        out = []
-        for series, array, d in zip(self._value_series, self._value_arrays, self.digits(points)):
-            out.append(pl.Series(series.name, array[d]) if array is not None else series.gather(d))
-        return out
+        # gathered by polars from index lists: a numpy array handed to
+        # polars imports numpy.ma on first use (30 ms, 3% of a 1 s sweep)
+        return [series.gather(d.tolist()) for series, d in zip(self._value_series, self.digits(points))]
 
     def expressions(self, taken: Sequence[str] = ()) -> list[pl.Expr]:
         """The swept values as polars expressions of a ``point`` column (a

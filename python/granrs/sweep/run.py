@@ -51,6 +51,15 @@ def _measure_name(measure: Any) -> str | None:
     return f"{getattr(measure, '__module__', '?')}.{getattr(measure, '__qualname__', repr(measure))}"
 
 
+def _base_info(base: Any) -> dict[str, Any]:
+    """The base scene's plan (work and table estimates), empty if the base
+    itself does not compile (its points may: a sweep can repair a key)."""
+    try:
+        return dict(base.info())
+    except Exception:  # noqa: BLE001 - any refusal: plan without it
+        return {}
+
+
 def sweep(
     scene: SceneLike,
     params: Mapping[str, Iterable[Any]],
@@ -77,7 +86,9 @@ def sweep(
     ``dropped`` column.
 
     The points run in chunks (``points_per_chunk``; default: the grid in
-    at most 32 chunks, four per worker thread on a cluster), each one call
+    at most 32 chunks of at least :data:`~granrs.sweep.chunks.CHUNK_WORK`
+    estimated work each, at least eight per worker thread on a cluster),
+    each one call
     into the core: edits applied and validated there, the points on
     ``workers`` threads (default :func:`default_workers`, one per core;
     ``chunk_size`` is the old name of this argument), their summaries
@@ -119,11 +130,16 @@ def sweep(
     if points_per_chunk is not None and points_per_chunk > 0:
         size = int(points_per_chunk)
     else:
-        chunks_at_most = MAX_CHUNKS if client is None else max(MAX_CHUNKS, 4 * cluster_threads(client))
+        threads = cluster_threads(client) if client is not None else 1
+        chunks_at_most = MAX_CHUNKS if client is None else max(MAX_CHUNKS, 8 * threads)
+        info = _base_info(base)
         table_bytes = None
         if out_dir is not None and wanted != ():
-            table_bytes = float(base.info().get("memory_tables") or 0.0)
-        size = plan_chunk_size(total, chunks_at_most, table_bytes)
+            table_bytes = float(info.get("memory_tables") or 0.0)
+        # a cluster's tasks: eight a worker thread at least, to balance them
+        min_chunks = 1 if client is None else 8 * threads
+        work = info.get("work_estimate")
+        size = plan_chunk_size(total, chunks_at_most, table_bytes, work, min_chunks)
     folder = None
     done: dict[int, pl.DataFrame] = {}
     if out_dir is not None:

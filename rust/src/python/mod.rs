@@ -15,6 +15,15 @@ mod watch;
 
 use pyo3::prelude::*;
 
+/// The extension's allocator: a sweep point allocates and frees its model,
+/// state and tables on whichever pool thread runs it, and glibc's
+/// per-thread arenas made that ~10 us a point dearer (points of 0.25 ms:
+/// sweep_chunk at 1.19x the stepping with glibc, 1.15x with mimalloc,
+/// `rust/examples/sweep_overhead.rs` 1.12x -> 1.10x on one thread). Only
+/// the extension sets it: the Rust library leaves the choice to its users.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
