@@ -17,10 +17,11 @@ use pyo3::prelude::*;
 
 /// The extension's allocator: a sweep point allocates and frees its model,
 /// state and tables on whichever pool thread runs it, and glibc's
-/// per-thread arenas made that ~10 us a point dearer (points of 0.25 ms:
-/// sweep_chunk at 1.19x the stepping with glibc, 1.15x with mimalloc,
-/// `rust/examples/sweep_overhead.rs` 1.12x -> 1.10x on one thread). Only
-/// the extension sets it: the Rust library leaves the choice to its users.
+/// per-thread arenas made that ~10 us a point dearer (points of 0.25 ms;
+/// `benchmarks/sweep_efficiency.py --scale`, 4000 points in memory on one
+/// worker: 1.28-1.30x the stepping with glibc, 1.17-1.19x with mimalloc,
+/// the two builds alternated in one run). Only the extension sets it: the
+/// Rust library leaves the choice to its users.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
