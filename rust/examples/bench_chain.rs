@@ -21,7 +21,7 @@ use granrs::scheme::Scheme;
 use granrs::{Solver, State};
 
 /// The per-contact loops the fused passes replaced.
-#[path = "../tests/common/old_chain.rs"]
+#[path = "../tests/suite/common/old_chain.rs"]
 mod old;
 
 /// Time this thread has been on a CPU, ns (Linux; None elsewhere). On a

@@ -2,8 +2,7 @@
 //! orders through Hertz contact onsets and releases, against analytic values
 //! and conservation laws.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 use granrs::contact::HERTZ_DURATION;
 
@@ -78,7 +77,7 @@ fn two_spheres_phase_is_sixth_order() {
 }
 
 fn dimer_toml(boundary: &str, method: &str, dt: f64, t_end: f64) -> String {
-    common::dimer20_toml(
+    crate::common::dimer20_toml(
         boundary,
         &format!("method = \"{method}\"\ndt = {dt}"),
         t_end,
@@ -172,7 +171,7 @@ fn membrane_energy_error_has_the_schemes_order() {
         }
         assert_order(&format!("{method} reference energy"), &e, min);
         let tr = outs.last().unwrap().stat("transmitted_fraction");
-        // splitting4 at dt 0.0025 (tests/convergence.rs): 0.3761032701...
+        // splitting4 at dt 0.0025 (rust/tests/suite/convergence.rs): 0.3761032701...
         assert!(
             (tr - 0.376_103_27).abs() < 1e-8,
             "{method}: transmitted {tr}"

@@ -2,8 +2,7 @@
 //! bit as on one thread: the chunks and the order their sums are added in do
 //! not depend on the thread count (`scheme::parallel`).
 
-mod common;
-use common::*;
+use crate::common::*;
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {

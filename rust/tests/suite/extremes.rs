@@ -3,8 +3,7 @@
 //! physically right limit where there is one. Bigger cases live in
 //! benchmarks/extremes.py.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 fn small_membrane(extra: &[(&str, &str, &str)]) -> String {
     let mut e = vec![

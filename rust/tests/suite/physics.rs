@@ -1,8 +1,7 @@
 //! Physics checks of the core, each against an analytic value, a
 //! conservation law or a limit.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 use granrs::contact::HERTZ_DURATION;
 

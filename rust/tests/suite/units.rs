@@ -2,8 +2,7 @@
 //! scene give the same scaled results; a chain-only scene is invariant under
 //! a change of impact velocity in scaled units.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 fn si_chain_toml(v0: f64) -> String {
     format!(

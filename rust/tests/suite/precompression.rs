@@ -6,8 +6,7 @@
 //! equilibrium (nothing moves without an impulse); the energy balance with
 //! the static force's work, of second order in dt.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 const L: f64 = 100.0;
 const T: f64 = 1.0;

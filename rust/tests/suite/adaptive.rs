@@ -1,8 +1,7 @@
 //! `adaptive` on the graded event mesh (docs/numerics.md): its achieved
 //! error follows its tolerance with slope ~1, against exact answers.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 use granrs::contact::HERTZ_DURATION;
 
@@ -36,7 +35,7 @@ fn pair_error(tol: f64) -> (f64, f64) {
 }
 
 fn dimer_toml(tol: f64, t_end: f64) -> String {
-    common::dimer20_toml(
+    crate::common::dimer20_toml(
         "free",
         &format!("method = \"adaptive\"\ntolerance = {tol:e}"),
         t_end,

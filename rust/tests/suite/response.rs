@@ -3,8 +3,7 @@
 //! equal to rounding); the exact kernel gives the limit the modal sums
 //! converge to as their counts grow.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 fn with_response(toml: &str, kernel: &str) -> String {
     let t = edit(

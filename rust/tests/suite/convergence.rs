@@ -1,8 +1,7 @@
 //! Observed orders of the schemes (docs/numerics.md) and the adaptive
 //! scheme's tolerance control, on the reference scene.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 fn reference_with(method: &str, extra: &[(&str, &str, &str)]) -> granrs::solve::Output {
     let mut edits = vec![

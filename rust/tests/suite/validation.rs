@@ -1,8 +1,7 @@
 //! Every refusal rule of docs/scene.md: the scene is refused before any work
 //! starts, and the message names the key.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 fn refused(toml: &str) -> granrs::SceneError {
     match granrs::Scene::from_toml_str(toml).and_then(|s| granrs::compile(&s).map(|_| ())) {

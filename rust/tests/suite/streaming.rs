@@ -3,8 +3,7 @@
 //! same tables as the uninterrupted run (bitwise: the checkpoint holds each
 //! scheme's own stored pair).
 
-mod common;
-use common::*;
+use crate::common::*;
 use granrs::checkpoint::Checkpoint;
 use granrs::record::{ColumnData, Table};
 use granrs::{Observer, Output};
