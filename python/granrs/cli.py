@@ -226,6 +226,8 @@ def _print_summary(summary: dict[str, Any], out: Path, written: Sequence[str]) -
         for name in ("transmitted", "reflected", "interface")
         if isinstance(summary.get(f"{name}_fraction_error"), float)
     ]
+    # a modal run's estimate is its step's; its modes' truncation is not in it
+    of_step = " of the step (not of the mode truncation)" if summary.get("boundary_kind") == "modal" else ""
     lines = [
         f"transmitted {_fmt(summary.get('transmitted_fraction'), '.4g')}   "
         f"reflected {_fmt(summary.get('reflected_fraction'), '.4g')}   "
@@ -233,7 +235,7 @@ def _print_summary(summary: dict[str, Any], out: Path, written: Sequence[str]) -
         f"(fractions of E_in = {_fmt(summary.get('e_in'))})",
         f"energy error {_fmt(summary.get('energy_error'), '.3g')} (max), "
         f"{_fmt(summary.get('energy_error_end'), '.3g')} (end); flux error {_fmt(summary.get('flux_error'), '.3g')}",
-        *([f"estimated errors: {', '.join(errors)}"] if errors else []),
+        *([f"estimated errors{of_step}: {', '.join(errors)}"] if errors else []),
         f"boundary {boundary}; steps {_fmt(summary.get('steps'))} " f"({method})",
         f"wall time {_fmt(summary.get('wall_seconds'), '.3g')} s",
         f"wrote {out}/: " + ", ".join(written),

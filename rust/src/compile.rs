@@ -16,7 +16,7 @@ use crate::scene::{
     Representation, Scene, Units, MAX_MODES,
 };
 use crate::solver::Solver;
-use crate::units::UnitScale;
+use crate::units::{shown, UnitScale};
 
 fn scale_of(scene: &Scene, chains: &[ChainParams]) -> UnitScale {
     if scene.units == Units::Scaled {
@@ -121,9 +121,9 @@ fn compile_as(scene: &Scene) -> Result<(Model, Solver), SceneError> {
                 h *= 0.5;
             }
             model.warnings.push(format!(
-                "solver.mollify takes the boundary modes faster than the step out of the contact, and they hold {:.0}% of its static compliance: the boundary acts stiffer than it is (too little energy transmitted). Use method = \"iterative\" (implicit contact, any step) or a step of at most {:.3e}",
+                "solver.mollify takes the boundary modes faster than the step out of the contact, and they hold {:.0}% of its static compliance: the boundary acts stiffer than it is (too little energy transmitted). Use method = \"iterative\" (implicit contact, any step) or a step of at most {}",
                 100.0 * lost,
-                h * model.scale.time
+                shown(h, model.scale.time, "s", model.units)
             ));
         }
     }
@@ -179,13 +179,15 @@ fn check_backward_growth(scene: &Scene, model: &Model, solver: &Solver) -> Resul
     }
     let f = scene.boundary.flexible().expect("a modal boundary");
     let key = f.damping_key().unwrap_or("boundary.damping_ratio");
-    let safe = MAX_BACKWARD_GROWTH.ln() / (lambda * back) * model.scale.time;
+    let (t, units) = (model.scale.time, model.units);
+    let safe = MAX_BACKWARD_GROWTH.ln() / (lambda * back);
     Err(SceneError::new(
         key,
         format!(
-            "damps a coupled mode at a rate {:.3e} (1/s) so fast that the backward stage of {} ({back:.2} of the step) grows it by {growth:.1e} (at most {MAX_BACKWARD_GROWTH}): use solver.method = \"iterative\" or \"splitting\" (forward stages only), or solver.dt <= {safe:.3e}",
-            lambda / model.scale.time,
-            solver.method.name()
+            "damps a coupled mode at a rate {} so fast that the backward stage of {} ({back:.2} of the step) grows it by {growth:.1e} (at most {MAX_BACKWARD_GROWTH}): use solver.method = \"iterative\" or \"splitting\" (forward stages only), or solver.dt <= {}",
+            shown(lambda, 1.0 / t, "1/s", units),
+            solver.method.name(),
+            shown(safe, t, "s", units),
         ),
     ))
 }
@@ -289,6 +291,10 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
 
     let mut load = None;
     let mut patch = 0.0;
+    let mut contact_compliance = f64::INFINITY;
+    let mut mode_residual = None;
+    // the preset's rule for counts given explicitly, to warn of counts below it
+    let mut rule_of_given = None;
     let boundary = match &scene.boundary {
         BoundarySpec::Free => BoundaryModel::Free,
         BoundarySpec::Wall(_) => BoundaryModel::Wall,
@@ -328,17 +334,56 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                     None => default_patch_radius(&raw, &scaled, &chains, lu, vu)?,
                 };
                 if !b.is_unbounded() {
-                    check_patch_inside(&contacts, &size, patch)?;
+                    check_patch_inside(&contacts, &size, patch, lu, scene.units)?;
                 }
             }
+            contact_compliance = boundary_contact_compliance(
+                &raw,
+                &scaled,
+                &chains,
+                vu,
+                medium.point_mobility(),
+                t_contact,
+            );
             let set = if b.uses_modes() {
                 let modal = boundary::of_medium(&medium, &size);
-                check_frequencies(modal.as_ref(), &size, stiffness_key)?;
-                let sel = match (&b.modes, b.omega_max) {
-                    (Some(m), _) => ModeSelection::Counts(m.iter().map(|&x| x as usize).collect()),
-                    (None, Some(w)) => omega_max_modes(modal.as_ref(), w * s.time)?,
-                    (None, None) => preset_modes(scene.solver.accuracy(), &size, patch)?,
+                check_frequencies(modal.as_ref(), &size, stiffness_key, s.time, scene.units)?;
+                let contact = ContactScales {
+                    time: t_contact,
+                    compliance: contact_compliance,
                 };
+                let rule = || {
+                    preset_modes(
+                        scene.solver.accuracy(),
+                        modal.as_ref(),
+                        kind,
+                        l,
+                        patch,
+                        &contact,
+                    )
+                };
+                let sel = match (&b.modes, b.omega_max) {
+                    (Some(m), _) => {
+                        if has_mode_rule(kind, l) {
+                            rule_of_given = Some(rule());
+                        }
+                        ModeSelection::Counts(m.iter().map(|&x| x as usize).collect())
+                    }
+                    (None, Some(w)) => omega_max_modes(modal.as_ref(), w * s.time)?,
+                    (None, None) => rule()?,
+                };
+                if let (ModeSelection::Counts(c), true) = (&sel, kind != BoundaryKind::Membrane) {
+                    // the counts keep every mode up to the least of c pi / L
+                    let k = c
+                        .iter()
+                        .zip(&size)
+                        .map(|(&n, l)| n as f64 * std::f64::consts::PI / l)
+                        .fold(f64::INFINITY, f64::min);
+                    mode_residual = Some(
+                        boundary::residual_compliance(modal.as_ref(), l, patch, k)
+                            / contact_compliance,
+                    );
+                }
                 let mut set = boundary::build_modal_set(
                     modal.as_ref(),
                     &sel,
@@ -352,7 +397,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                 }
                 // after the merge: a mode's damping depends on its frequency
                 // alone, so folded modes share it
-                set.gamma = modal_damping(b, &set.omega, s.time)?;
+                set.gamma = modal_damping(b, &set.omega, s.time, scene.units)?;
                 if set.is_empty() {
                     let key = if b.omega_max.is_some() {
                         "boundary.omega_max"
@@ -399,7 +444,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                     // the closed-form responses of two disks hold for disks
                     // apart (a mode sum takes any)
                     if modes.is_none() && medium.dims() == 2 {
-                        check_patches_apart(&geometry)?;
+                        check_patches_apart(&geometry, lu, scene.units)?;
                     }
                     // a field needs modes: the run's own when its kernel is
                     // summed from them, else those the grid resolves (the
@@ -424,7 +469,7 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                     // a kernel summed from modes carries their damping; the
                     // exact one only a uniform rate (the scene refuses others)
                     let damping = if modes.is_none() {
-                        0.5 * modal_damping(b, &[0.0], s.time)?
+                        0.5 * modal_damping(b, &[0.0], s.time, scene.units)?
                             .first()
                             .copied()
                             .unwrap_or(0.0)
@@ -455,28 +500,27 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
     }
     // explicit counts below what the scene's preset would keep: the
     // truncation error is then larger than the preset's measured one
-    if let Some(f) = scene.boundary.flexible().filter(|f| f.uses_modes()) {
-        if let (Some(counts), Some(Load::Disk), Some(size)) = (&f.modes, load, &f.size) {
-            let size: Vec<f64> = size.iter().map(|x| x / lu).collect();
-            match preset_modes(scene.solver.accuracy(), &size, patch) {
-                Ok(ModeSelection::Counts(rule)) => {
-                    if counts.iter().zip(&rule).any(|(&c, &r)| (c as usize) < r) {
-                        warnings.push(format!(
-                            "boundary.modes = {counts:?} is below the {} preset's rule ({rule:?} for this patch radius): the mode truncation error is larger than that preset's (docs/accuracy.md); raise the counts or leave them to the preset",
-                            scene.solver.accuracy().name()
-                        ));
-                    }
+    if let (Some(counts), Some(rule)) = (
+        scene.boundary.flexible().and_then(|f| f.modes.as_ref()),
+        rule_of_given,
+    ) {
+        let preset = scene.solver.accuracy().name();
+        match rule {
+            Ok(ModeSelection::Counts(rule)) => {
+                if counts.iter().zip(&rule).any(|(&c, &r)| (c as usize) < r) {
+                    warnings.push(format!(
+                        "boundary.modes = {counts:?} is below the {preset} preset's rule ({rule:?} for this scene): the mode truncation error is larger than that preset's (docs/accuracy.md); raise the counts or leave them to the preset"
+                    ));
                 }
-                // a patch tiny against the boundary (an SI bead on a plate):
-                // the rule asks more modes than any run keeps, so it says
-                // nothing of these counts' error - the same warning as a
-                // scene under the rule, with the way to measure it
-                Err(_) => warnings.push(format!(
-                    "boundary.modes = {counts:?}: the mode truncation error is not known from the {} preset's rule, which asks more than {MAX_MODES} modes for a patch this small against the boundary; measure it with --check-accuracy (twice the counts)",
-                    scene.solver.accuracy().name(),
-                )),
-                Ok(_) => {}
             }
+            // the rule asks more modes than any run keeps (a membrane's
+            // patch tiny against it), so it says nothing of these counts'
+            // error - the same warning as a scene under the rule, with the
+            // way to measure it
+            Err(_) => warnings.push(format!(
+                "boundary.modes = {counts:?}: the mode truncation error is not known from the {preset} preset's rule, which asks more than {MAX_MODES} modes here; measure it with --check-accuracy (twice the counts)"
+            )),
+            Ok(_) => {}
         }
     }
     let o = &scene.output;
@@ -534,6 +578,8 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
         boundary,
         output,
         contact_time: t_contact,
+        contact_compliance,
+        mode_residual,
         patch_radius: patch,
         load,
         warnings,
@@ -591,7 +637,12 @@ fn response_static(
 /// foundation c_f / rho (docs/model.md, Boundary dissipation). Empty when
 /// the boundary does not dissipate (all of them absent or zero), so that
 /// the model is then exactly the undamped one.
-fn modal_damping(b: &Flexible, omega: &[f64], time: f64) -> Result<Vec<f64>, SceneError> {
+fn modal_damping(
+    b: &Flexible,
+    omega: &[f64],
+    time: f64,
+    units: Units,
+) -> Result<Vec<f64>, SceneError> {
     let zeta = b.damping_ratio.unwrap_or(0.0);
     let (ra, rb) = match b.rayleigh.as_deref() {
         Some([a, b]) => (a * time, b / time),
@@ -620,7 +671,10 @@ fn modal_damping(b: &Flexible, omega: &[f64], time: f64) -> Result<Vec<f64>, Sce
     if let Some(g) = gamma.iter().find(|g| !(g.is_finite() && **g < 1e200)) {
         return Err(SceneError::new(
             b.damping_key().unwrap_or("boundary.damping_ratio"),
-            format!("makes a mode's damping rate 2 zeta w = {g:e} overflow"),
+            format!(
+                "makes a mode's damping rate 2 zeta w = {} overflow",
+                shown(*g, 1.0 / time, "1/s", units)
+            ),
         ));
     }
     Ok(gamma)
@@ -634,7 +688,66 @@ pub const KAPPA_A_FAST: f64 = 6.0;
 pub const KAPPA_A_BALANCED: f64 = 11.0;
 pub const KAPPA_A_REFERENCE: f64 = 23.0;
 
-fn preset_modes(accuracy: Accuracy, size: &[f64], patch: f64) -> Result<ModeSelection, SceneError> {
+/// Largest share of the boundary contact's compliance (`ContactScales`)
+/// that the modes a plate or string preset leaves out may hold, as their
+/// static compliance (`boundary::residual_compliance`). The transmitted
+/// fraction moved by 0.05 to 0.55 times that share as modes were added (an
+/// SI plate, the scaled plate and string of docs/numerics.md, Accuracy
+/// presets), so these are the presets' targets 1e-3, 1e-5 and 1e-6 over
+/// 0.5.
+pub const RESIDUAL_FAST: f64 = 2e-3;
+pub const RESIDUAL_BALANCED: f64 = 2e-5;
+pub const RESIDUAL_REFERENCE: f64 = 2e-6;
+
+/// w Tc of the slowest mode a plate or string preset leaves out (Tc the
+/// fastest contact): a period shorter than any contact. Below it a mode is
+/// still driven in time with the contact, and its static compliance no
+/// longer measures its effect (the scaled plate's share factor 0.32 at
+/// w Tc = 3.6 rose to 0.9 at 1.8).
+pub const LEFT_OUT_OMEGA_TC: f64 = 2.0 * std::f64::consts::PI;
+
+pub fn residual_allowed(accuracy: Accuracy) -> f64 {
+    match accuracy {
+        Accuracy::Fast => RESIDUAL_FAST,
+        Accuracy::Balanced => RESIDUAL_BALANCED,
+        Accuracy::Reference => RESIDUAL_REFERENCE,
+    }
+}
+
+/// The boundary contact as the mode rule of a plate or string weighs what
+/// it leaves out (scaled): the fastest contact's duration, and the
+/// compliance against which a left-out static compliance R is an error
+/// (`boundary_contact_compliance`).
+pub struct ContactScales {
+    pub time: f64,
+    pub compliance: f64,
+}
+
+/// Whether the preset chooses this boundary's modes: a membrane's rule is
+/// its disk's (a point force's compliance diverges there); a plate's and a
+/// string's converge under any load.
+fn has_mode_rule(kind: BoundaryKind, load: Load) -> bool {
+    kind != BoundaryKind::Membrane || load == Load::Disk
+}
+
+/// The counts of a preset. A membrane keeps its modes up to the disk's
+/// kappa_max (`KAPPA_A_*`). On a plate or a string, whose point compliance
+/// converges (a plate's residual above k falls as 1/(4 pi D k^2)), the
+/// patch alone would ask far more than matters for a patch tiny against
+/// the boundary (an SI bead's Hertz radius on a 0.3 m plate: 2e7 modes):
+/// there the counts are those that leave out modes faster than the
+/// contacts (`LEFT_OUT_OMEGA_TC`) holding at most the preset's share of
+/// the contact's compliance (`RESIDUAL_*`), and the disk's rule only
+/// bounds them.
+fn preset_modes(
+    accuracy: Accuracy,
+    b: &dyn Modal,
+    kind: BoundaryKind,
+    load: Load,
+    patch: f64,
+    contact: &ContactScales,
+) -> Result<ModeSelection, SceneError> {
+    let size = b.lengths();
     let ka = match accuracy {
         Accuracy::Fast => KAPPA_A_FAST,
         Accuracy::Balanced => KAPPA_A_BALANCED,
@@ -643,17 +756,32 @@ fn preset_modes(accuracy: Accuracy, size: &[f64], patch: f64) -> Result<ModeSele
     // |kappa| of the corner mode (m_max, n_max) is kappa_max: each direction
     // gets kappa_max / sqrt(dims). Counted in floating point first: a tiny
     // patch or a huge boundary asks for more modes than any index can hold.
-    let per_dim = ka / patch / (size.len() as f64).sqrt();
+    let by_patch = if load == Load::Disk {
+        ka / patch / (size.len() as f64).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    let allowed = residual_allowed(accuracy);
+    let per_dim = if kind == BoundaryKind::Membrane {
+        by_patch
+    } else {
+        by_patch.min(quasi_static_from(b, load, patch, contact, allowed))
+    };
     let counts: Vec<f64> = size
         .iter()
         .map(|l| (per_dim * l / std::f64::consts::PI).ceil().max(1.0))
         .collect();
     let total: f64 = counts.iter().product();
     if total.is_nan() || total > MAX_MODES as f64 {
+        let why = if per_dim == by_patch {
+            "for this patch radius and size".to_string()
+        } else {
+            format!("for the modes it leaves out to hold at most {allowed:e} of the boundary contact's compliance")
+        };
         return Err(SceneError::new(
             "boundary.modes",
             format!(
-                "the {} preset would need {total:.3e} modes for this patch radius and size (at most {MAX_MODES}): give boundary.modes or omega_max",
+                "the {} preset would need {total:.3e} modes {why} (at most {MAX_MODES}): give boundary.modes or omega_max",
                 accuracy.name()
             ),
         )
@@ -662,6 +790,53 @@ fn preset_modes(accuracy: Accuracy, size: &[f64], patch: f64) -> Result<ModeSele
     Ok(ModeSelection::Counts(
         counts.iter().map(|&c| c as usize).collect(),
     ))
+}
+
+/// The least wavenumber above which every mode is faster than
+/// `LEFT_OUT_OMEGA_TC` / Tc and the modes hold at most `allowed` of the
+/// contact's compliance; infinite if none is found within 1e12 times the
+/// first mode's (no run could keep the modes below it). Both conditions
+/// only loosen as the wavenumber grows: bracketed by factors of 16, then
+/// bisected in ln k to 1e-3 (the share needs no more: its factor is known
+/// to within 10x).
+fn quasi_static_from(
+    b: &dyn Modal,
+    load: Load,
+    patch: f64,
+    contact: &ContactScales,
+    allowed: f64,
+) -> f64 {
+    let w_min = LEFT_OUT_OMEGA_TC / contact.time;
+    let target = allowed * contact.compliance;
+    let ok = |k: f64| {
+        b.omega2(k * k) >= w_min * w_min
+            && boundary::residual_compliance(b, load, patch, k) <= target
+    };
+    let first = b
+        .lengths()
+        .iter()
+        .map(|l| std::f64::consts::PI / l)
+        .fold(f64::INFINITY, f64::min);
+    if ok(first) {
+        return first;
+    }
+    let mut hi = first;
+    while !ok(hi) {
+        hi *= 16.0;
+        if hi >= 1e12 * first {
+            return f64::INFINITY;
+        }
+    }
+    let mut lo = hi / 16.0;
+    while hi / lo > 1.001 {
+        let mid = (lo * hi).sqrt();
+        if ok(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
 }
 
 /// The rectangle of mode numbers that omega_max spans, bounded like counts
@@ -684,7 +859,13 @@ fn omega_max_modes(b: &dyn Modal, omega_max: f64) -> Result<ModeSelection, Scene
 
 /// A boundary so stiff or light that its frequencies overflow is refused by
 /// the key that made it so.
-fn check_frequencies(b: &dyn Modal, size: &[f64], stiffness_key: &str) -> Result<(), SceneError> {
+fn check_frequencies(
+    b: &dyn Modal,
+    size: &[f64],
+    stiffness_key: &str,
+    time: f64,
+    units: Units,
+) -> Result<(), SceneError> {
     let base: f64 = size
         .iter()
         .map(|l| (std::f64::consts::PI / l).powi(2))
@@ -701,8 +882,34 @@ fn check_frequencies(b: &dyn Modal, size: &[f64], stiffness_key: &str) -> Result
     };
     Err(SceneError::new(
         key,
-        format!("makes the boundary's frequencies overflow (omega^2 = {w2:e} for its first mode): its ratio to boundary.density is too large"),
+        format!(
+            "makes the boundary's frequencies overflow (omega^2 = {} for its first mode): its ratio to boundary.density is too large",
+            shown(w2, 1.0 / (time * time), "1/s^2", units)
+        ),
     ))
+}
+
+/// Scaled speed of chain i: its impact velocity, or what its other
+/// excitations give (`chain_speed`).
+fn speed_of(raw: &[ChainParams], chains: &[ChainModel], vu: f64, i: usize) -> f64 {
+    chains[i].velocity.max(chain_speed(&raw[i]) / vu)
+}
+
+/// Peak overlap of chain i's last granule striking a rigid flat at the
+/// chain's speed (scaled).
+fn boundary_peak(
+    raw: &[ChainParams],
+    scaled: &[ChainParams],
+    chains: &[ChainModel],
+    vu: f64,
+    i: usize,
+) -> f64 {
+    let c = &scaled[i];
+    peak_overlap(
+        *c.masses.last().unwrap(),
+        speed_of(raw, chains, vu, i),
+        c.k_b,
+    )
 }
 
 /// Hertz contact radius sqrt(R_N d_max) of the last granule of the most
@@ -714,7 +921,7 @@ fn default_patch_radius(
     lu: f64,
     vu: f64,
 ) -> Result<f64, SceneError> {
-    let speed = |i: usize| chains[i].velocity.max(chain_speed(&raw[i]) / vu);
+    let speed = |i: usize| speed_of(raw, chains, vu, i);
     let i = (0..chains.len())
         .max_by(|&a, &b| speed(a).total_cmp(&speed(b)))
         .expect("at least one chain");
@@ -724,33 +931,71 @@ fn default_patch_radius(
             "is required for a disk load unless the granules are given by their material (radius)",
         )
     })? / lu;
-    let c = &scaled[i];
-    let d = peak_overlap(*c.masses.last().unwrap(), speed(i), c.k_b);
-    Ok((r * d).sqrt())
+    Ok((r * boundary_peak(raw, scaled, chains, vu, i)).sqrt())
+}
+
+/// The compliance a boundary contact's approach sees (scaled): the Hertz
+/// secant compliance 1/(k_b d_max^(1/2)) of the stiffest chain's last
+/// granule on a rigid flat, plus what the unbounded medium yields to a
+/// force over the fastest contact, Tc Y (Y its point mobility; none on a
+/// membrane). A static compliance R missing from the boundary changes the
+/// approach by R F against this times F. Infinite when no chain presses
+/// on the boundary.
+fn boundary_contact_compliance(
+    raw: &[ChainParams],
+    scaled: &[ChainParams],
+    chains: &[ChainModel],
+    vu: f64,
+    mobility: Option<f64>,
+    t_contact: f64,
+) -> f64 {
+    let hertz = (0..chains.len())
+        .filter(|&i| scaled[i].k_b > 0.0)
+        .map(|i| 1.0 / (scaled[i].k_b * boundary_peak(raw, scaled, chains, vu, i).sqrt()))
+        .filter(|c| c.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let yielded = mobility.map_or(0.0, |y| y * t_contact);
+    if hertz.is_finite() {
+        hertz + yielded
+    } else if yielded > 0.0 && yielded.is_finite() {
+        yielded
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Every load patch inside the boundary (`medium::inside`: the rule the
 /// scene and the kernels take too), named by the coordinate that leaves it.
-fn check_patch_inside(contacts: &[Vec<f64>], size: &[f64], a: f64) -> Result<(), SceneError> {
+fn check_patch_inside(
+    contacts: &[Vec<f64>],
+    size: &[f64],
+    a: f64,
+    lu: f64,
+    units: Units,
+) -> Result<(), SceneError> {
     match medium::first_outside(contacts, size, a) {
         None => Ok(()),
         Some((i, d)) => Err(SceneError::new(
             format!("chains.{i}.at.{d}"),
-            format!("the load patch (radius {a:.4e} scaled) does not lie inside the boundary"),
+            format!(
+                "the load patch (radius {}) does not lie inside the boundary",
+                shown(a, lu, "m", units)
+            ),
         )),
     }
 }
 
 /// The exact kernel's disks apart from each other, refused by the later
 /// chain's contact point.
-fn check_patches_apart(g: &Geometry) -> Result<(), SceneError> {
+fn check_patches_apart(g: &Geometry, lu: f64, units: Units) -> Result<(), SceneError> {
     match medium::first_overlap(&g.contacts, g.patch_radius) {
         None => Ok(()),
         Some((j, i, d)) => Err(SceneError::new(
             format!("chains.{i}.at"),
             format!(
-                "its load patch (radius {a:.4e} scaled) overlaps that of chains.{j} (centres {d:.4e} apart): the exact response kernel takes load patches that do not overlap; move the contact, or sum the kernel from modes (boundary.kernel = \"modes\") or use representation = \"modes\"",
-                a = g.patch_radius
+                "its load patch (radius {}) overlaps that of chains.{j} (centres {} apart): the exact response kernel takes load patches that do not overlap; move the contact, or sum the kernel from modes (boundary.kernel = \"modes\") or use representation = \"modes\"",
+                shown(g.patch_radius, lu, "m", units),
+                shown(d, lu, "m", units),
             ),
         )),
     }

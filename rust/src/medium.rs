@@ -63,6 +63,22 @@ impl Medium {
         }
     }
 
+    /// Driving-point mobility (velocity per force) of the unbounded medium
+    /// without foundation, where a point force has one: 1/(8 sqrt(D rho h))
+    /// on a plate, 1/(2 sqrt(T rho)) on a string, both independent of
+    /// frequency; under a point force a membrane's displacement diverges.
+    pub fn point_mobility(&self) -> Option<f64> {
+        match *self {
+            Medium::Membrane { .. } => None,
+            Medium::Plate {
+                bending, density, ..
+            } => Some(1.0 / (8.0 * (bending * density).sqrt())),
+            Medium::String {
+                tension, density, ..
+            } => Some(1.0 / (2.0 * (tension * density).sqrt())),
+        }
+    }
+
     pub fn dims(&self) -> usize {
         match self {
             Medium::String { .. } => 1,

@@ -108,6 +108,14 @@ pub struct Model {
     pub output: OutputPlan,
     /// Estimated duration of the fastest contact (scaled time).
     pub contact_time: f64,
+    /// What a static compliance missing from a flexible boundary is an
+    /// error against (`compile::boundary_contact_compliance`; infinite
+    /// without a flexible boundary or a contact with it).
+    pub contact_compliance: f64,
+    /// Of a plate's or string's mode counts: the share of that compliance
+    /// the modes they leave out hold (`boundary::residual_compliance`,
+    /// an upper estimate); what the presets' rule bounds.
+    pub mode_residual: Option<f64>,
     pub patch_radius: f64,
     pub load: Option<Load>,
     /// What the user should know about the compiled scene (e.g. explicit

@@ -54,7 +54,8 @@ pub fn modes_bytes(model: &Model, solver: &Solver) -> f64 {
         Method::Graded4 => (5.0 * 4.0 + nc + 8.0) * F64,
         Method::Graded6 => (7.0 * 4.0 + nc + 8.0) * F64,
     };
-    set_bytes + n * per_mode
+    // an extrapolated run keeps a scheme for each of its runs
+    set_bytes + n * per_mode * solver.runs().len() as f64
 }
 
 /// Bytes of the per-granule working set: the model's arrays, the state, the

@@ -944,14 +944,13 @@ fn validate_flexible(b: &Flexible, spec: &BoundarySpec, units: Units) -> Result<
                 "give either boundary.modes (counts) or boundary.omega_max, not both",
             ))
         }
-        (None, None) if load == Load::Point && b.uses_modes() => {
-            // a disk load converges in the modes: the accuracy preset picks them
+        (None, None) if load == Load::Point && kind == BoundaryKind::Membrane && b.uses_modes() => {
+            // a membrane's point compliance diverges with the modes, so no
+            // count meets a preset's error; a disk's, a plate's and a
+            // string's converge, and the accuracy preset picks them
             return Err(SceneError::new(
                 "boundary.modes",
-                format!(
-                    "is required for a point load on a {name} (mode counts, e.g. {}), or give boundary.omega_max",
-                    if dims == 1 { "[256]" } else { "[128, 128]" }
-                ),
+                "is required for a point load on a membrane (mode counts, e.g. [128, 128]), or give boundary.omega_max: its displacement under a point force grows with every mode added",
             ));
         }
         (Some(m), None) => {

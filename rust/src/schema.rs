@@ -264,7 +264,7 @@ pub const KEYS: &[Key] = &[
         B,
         "modes",
         Ty::Ints(1, 1_000_000),
-        "mode counts [m_max, n_max] ([n_max] on a string), at most 4e6 in all; or give omega_max, or leave both to the accuracy preset (disk load)",
+        "mode counts [m_max, n_max] ([n_max] on a string), at most 4e6 in all; or give omega_max, or leave both to the accuracy preset (any load on a plate or string, a disk load on a membrane)",
     )
     .kinds(FLEXIBLE),
     key(B, "omega_max", Ty::Float(POSITIVE), "keep the modes with omega <= omega_max (instead of modes)")
@@ -509,7 +509,7 @@ pub const KEYS: &[Key] = &[
         S,
         "accuracy",
         Ty::Str(&["fast", "balanced", "reference"]),
-        "a measured preset of representation, method, step and (disk load) modes (docs/numerics.md, Accuracy presets); on a response boundary balanced and reference extrapolate from two steps and report their error estimates; keys given explicitly override it",
+        "a measured preset of representation, method, step and modes (docs/numerics.md, Accuracy presets); on a response boundary, and on modes it steps with iterative, balanced and reference extrapolate from two steps and report their error estimates; keys given explicitly override it",
     )
     .default("\"balanced\""),
     key(S, "method", Ty::Str(METHODS), "the integration scheme (docs/numerics.md)").default("the preset's"),

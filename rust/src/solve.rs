@@ -487,6 +487,17 @@ fn summarize(
     put("e_interface_end_per_chain", per(s.interface.clone()));
     put("contact_time", num(model.contact_time * u.time));
     put(
+        "mode_residual",
+        model.mode_residual.map_or(Value::Null, num),
+    );
+    put(
+        "method_choice",
+        solver
+            .method_choice
+            .clone()
+            .map_or(Value::Null, Value::String),
+    );
+    put(
         "warnings",
         Value::Array(model.warnings.iter().map(|w| json!(w)).collect()),
     );

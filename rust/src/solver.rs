@@ -4,7 +4,7 @@
 //! several (step halving, method comparisons) without compiling again.
 
 use crate::error::SceneError;
-use crate::model::Model;
+use crate::model::{BoundaryModel, Model};
 use crate::scene::{
     Accuracy, Method, Scene, DEFAULT_ITERATION_TOLERANCE, DEFAULT_MAX_ENERGY_ERROR,
     DEFAULT_MAX_ITERATIONS,
@@ -31,22 +31,28 @@ pub struct Solver {
     pub threads: usize,
     /// Run the scheme at dt/2, dt and 2 dt in step and extrapolate
     /// (`scheme::extrapolated`; the balanced and reference presets on a
-    /// response boundary). `steps` is then even.
+    /// response boundary, or on modes they step with `iterative`). `steps`
+    /// is then even.
     pub extrapolate: bool,
+    /// Why the preset steps a modal boundary with `iterative` rather than
+    /// its explicit method (`Solver::quasi_static_modes`), when it does.
+    pub method_choice: Option<String>,
 }
 
-/// Steps per fastest contact of the presets on a response boundary
-/// (docs/accuracy.md, "The presets"), chosen from the measured errors of
-/// the reference scene (Tc = 1.8; docs/numerics.md, "Extrapolated runs"):
-/// `fast` runs the iterative scheme at Tc/60 (transmitted fraction 5e-5
-/// off); `balanced` and `reference` extrapolate it from steps of Tc/150
-/// and Tc/3600 and their halves (4e-9 and 2e-12 off; the extrapolated
-/// energy balance 1.5e-7 and 5e-11). Coarser `reference` steps were off
-/// by up to 5e-11 with their estimate 5-9 times too small: the event terms
-/// no uniform step removes.
-pub const RESPONSE_STEPS_FAST: f64 = 60.0;
-pub const RESPONSE_STEPS_BALANCED: f64 = 150.0;
-pub const RESPONSE_STEPS_REFERENCE: f64 = 3600.0;
+/// Steps per fastest contact of the presets when they run the iterative
+/// scheme (a response boundary; modes their explicit methods cannot
+/// follow, `Solver::quasi_static_modes`), chosen from the measured errors
+/// of the reference scene on the response path (docs/accuracy.md, "The
+/// presets"; Tc = 1.8; docs/numerics.md, "Extrapolated runs"): `fast` runs
+/// the iterative scheme at Tc/60 (transmitted fraction 5e-5 off);
+/// `balanced` and `reference` extrapolate it from steps of Tc/150 and
+/// Tc/3600 and their halves (4e-9 and 2e-12 off; the extrapolated energy
+/// balance 1.5e-7 and 5e-11). Coarser `reference` steps were off by up to
+/// 5e-11 with their estimate 5-9 times too small: the event terms no
+/// uniform step removes.
+pub const ITERATIVE_STEPS_FAST: f64 = 60.0;
+pub const ITERATIVE_STEPS_BALANCED: f64 = 150.0;
+pub const ITERATIVE_STEPS_REFERENCE: f64 = 3600.0;
 
 /// Steps per fastest contact of the fixed-step accuracy presets, and the
 /// refusal limit (also the largest step `adaptive` may take).
@@ -74,7 +80,12 @@ impl Solver {
         // Measured on the reference scene (docs/accuracy.md, section 4):
         // fast ~7e-5, balanced ~2e-7, reference ~1e-11 relative energy
         // error (adaptive on the graded mesh; ~4e-9 before it).
-        let method = scene.method();
+        let quasi_static = Solver::quasi_static_modes(scene, model);
+        let method = if quasi_static.is_some() {
+            Method::Iterative
+        } else {
+            scene.method()
+        };
         let (per_contact, preset_tol) = match sv.accuracy() {
             Accuracy::Fast => (STEPS_PER_CONTACT_FAST, DEFAULT_TOLERANCE),
             Accuracy::Balanced => (STEPS_PER_CONTACT_BALANCED, DEFAULT_TOLERANCE),
@@ -84,17 +95,18 @@ impl Solver {
             }
             Accuracy::Reference => (STEPS_PER_CONTACT_MIN, REFERENCE_TOLERANCE),
         };
-        // a response boundary left to its preset: the preset's step (or the
-        // scene's, when it names the preset too), extrapolated above `fast`
-        let chosen = scene.is_response()
+        // a response boundary (or modes run as one) left to its preset:
+        // the preset's step (or the scene's, when it names the preset too),
+        // extrapolated above `fast`
+        let chosen = (scene.is_response() || quasi_static.is_some())
             && sv.method.is_none()
             && (sv.dt.is_none() || sv.accuracy.is_some());
         let extrapolate = chosen && sv.accuracy() != Accuracy::Fast;
         let per_contact = if chosen {
             match sv.accuracy() {
-                Accuracy::Fast => RESPONSE_STEPS_FAST,
-                Accuracy::Balanced => RESPONSE_STEPS_BALANCED,
-                Accuracy::Reference => RESPONSE_STEPS_REFERENCE,
+                Accuracy::Fast => ITERATIVE_STEPS_FAST,
+                Accuracy::Balanced => ITERATIVE_STEPS_BALANCED,
+                Accuracy::Reference => ITERATIVE_STEPS_REFERENCE,
             }
         } else {
             per_contact
@@ -176,6 +188,50 @@ impl Solver {
                 |t| t as usize,
             ),
             extrapolate,
+            method_choice: quasi_static,
+        })
+    }
+
+    /// Why a modal boundary left to its preset runs `iterative`, if it
+    /// does: the modes the preset's explicit method cannot follow at its
+    /// step (w h >~ 2, which the splitting schemes' mollifier takes out of
+    /// the contact; `adaptive` would shrink its step to follow them, so for
+    /// `reference` at the rate of its fixed step, Tc/1000) hold more of
+    /// the contact's compliance than the preset's mode rule leaves out of
+    /// the boundary (`compile::residual_allowed`). Their loss is an error of
+    /// first order in the step (a plate's modes above w hold
+    /// 2 / (pi w Z) of it): an SI plate at the `balanced` step came out
+    /// 3.5e-4 off. `iterative` advances each mode exactly under a force
+    /// held linear over the step, so a mode far faster than the step
+    /// follows it quasi-statically with its whole compliance. A method, a
+    /// tolerance or `mollify` given keeps the preset's method.
+    fn quasi_static_modes(scene: &Scene, model: &Model) -> Option<String> {
+        let sv = &scene.solver;
+        let BoundaryModel::Modal(set) = &model.boundary else {
+            return None;
+        };
+        if sv.method.is_some() || sv.mollify.is_some() || sv.tolerance.is_some() {
+            return None;
+        }
+        let accuracy = sv.accuracy();
+        let per_contact = match accuracy {
+            Accuracy::Fast => STEPS_PER_CONTACT_FAST,
+            Accuracy::Balanced => STEPS_PER_CONTACT_BALANCED,
+            Accuracy::Reference => STEPS_PER_CONTACT_REFERENCE_FIXED,
+        };
+        let h = match sv.dt {
+            Some(dt) if accuracy != Accuracy::Reference => dt / model.scale.time,
+            _ => model.contact_time / per_contact,
+        };
+        let share = crate::scheme::splitting::lost_compliance(set, h) / model.contact_compliance;
+        let allowed = crate::compile::residual_allowed(accuracy);
+        (share > allowed).then(|| {
+            format!(
+                "iterative: the modes {} cannot follow at a step of {} hold {share:.1e} of the boundary contact's compliance (the {} preset leaves out at most {allowed:e}); iterative keeps their quasi-static response at any step",
+                scene.method().name(),
+                crate::units::shown(h, model.scale.time, "s", model.units),
+                accuracy.name(),
+            )
         })
     }
 

@@ -72,3 +72,13 @@ impl UnitScale {
         1.0 / self.time
     }
 }
+
+/// A scaled quantity as the scene's messages give it: in an SI scene
+/// times `factor` (its SI unit per scaled one), with `unit`; in a scaled
+/// scene as it is.
+pub fn shown(x: f64, factor: f64, unit: &str, units: crate::scene::Units) -> String {
+    match units {
+        crate::scene::Units::Si => format!("{:.4e} {unit}", x * factor),
+        crate::scene::Units::Scaled => format!("{x:.4e}"),
+    }
+}

@@ -252,8 +252,9 @@ at = [0.15, 0.15]
 velocity = 0.5
 "#;
     let scene = granrs::scene::Scene::from_toml_str(toml).expect("a valid scene");
-    // on modes, counts the preset's rule cannot judge (it asks 1.9e7 modes
-    // for a bead this small) are warned of as scaled scenes' low counts are
+    // on modes, counts below the preset's rule are warned of as a scaled
+    // scene's are (the rule asked 1.9e7 modes for a bead this small, and
+    // could not judge them, before it weighed the contact's compliance)
     let modal = toml.replace("representation = \"response\"", "modes = [64, 64]");
     let (model, _) =
         granrs::compile::compile(&granrs::scene::Scene::from_toml_str(&modal).unwrap())
@@ -262,7 +263,7 @@ velocity = 0.5
         model
             .warnings
             .iter()
-            .any(|w| w.contains("truncation error is not known")),
+            .any(|w| w.contains("is below the balanced preset's rule")),
         "{:?}",
         model.warnings
     );
@@ -274,4 +275,99 @@ velocity = 0.5
         msg.contains("to t = 0.002") && msg.contains(" s (more than"),
         "{msg}"
     );
+}
+
+/// examples/si_plate.toml: the plate scene above left to its presets (the
+/// exact kernel refuses it, so they run it on modes).
+fn si_plate() -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/si_plate.toml");
+    std::fs::read_to_string(path).expect("examples/si_plate.toml")
+}
+
+/// The SI plate's transmitted fraction at the mode limit: the balanced
+/// preset at counts [2000, 2000] (`python benchmarks/si_plate.py`, first
+/// row; counts 1000 to 2000 move it by 2e-6, docs/numerics.md).
+const SI_PLATE_LIMIT: f64 = 0.84173532;
+
+/// An SI plate runs with its defaults (issue 21): the plate's rule counts
+/// the modes that leave out at most the preset's share of the contact's
+/// compliance, not the ~2e7 a bead's Hertz radius asked, and the preset
+/// steps them with `iterative` (its explicit method would have taken out
+/// of the contact the modes it cannot follow, 3.5e-4 of the fraction at
+/// the balanced step). The fast preset's transmitted fraction is within
+/// its 1e-3 of the mode limit and of a run at twice its counts (5.7e-4 and
+/// 1.0e-4 off); a balanced run into its first boundary contact (t = 0.2
+/// ms, fraction 0.65 - the whole scene's 2 ms would take 30 s at twice the
+/// counts) within its 1e-5 of twice its counts (3.5e-6); the reference
+/// preset compiles (its run takes minutes).
+/// Every word of the scene's messages is in SI.
+#[test]
+fn an_si_plate_runs_with_its_presets() {
+    let si = si_plate();
+    let with = |edits: &[(&str, &str, &str)]| edit(&si, edits);
+    // the example leaves [solver] out: its defaults are the point
+    let preset = |toml: &str, p: &str| format!("{toml}\n[solver]\naccuracy = \"{p}\"\n");
+    let compiled = |toml: &str| {
+        granrs::compile::compile(&scene(toml)).unwrap_or_else(|e| panic!("compiles: {e}"))
+    };
+    let (model, solver) = compiled(&si);
+    assert!(model.warnings.is_empty(), "{:?}", model.warnings);
+    assert_eq!(solver.method, granrs::scene::Method::Iterative);
+    assert!(
+        solver.extrapolate,
+        "balanced extrapolates its iterative runs"
+    );
+    let why = solver
+        .method_choice
+        .as_deref()
+        .expect("the preset says why");
+    assert!(why.contains("at a step of 1.3402e-7 s"), "{why}");
+    let considered = model.modes_considered();
+    assert!(
+        (200_000..2_000_000).contains(&considered),
+        "balanced: {considered} counts (the patch rule asked 1.9e7)"
+    );
+    let (reference, rs) = compiled(&preset(&si, "reference"));
+    assert!(reference.modes_considered() > considered && reference.modes_considered() <= 4_000_000);
+    assert!(rs.extrapolate && rs.method == granrs::scene::Method::Iterative);
+
+    let a = run(&preset(&si, "fast"));
+    let x = a.stat("transmitted_fraction");
+    assert!(
+        (x - SI_PLATE_LIMIT).abs() < 1e-3,
+        "fast: {x} against {SI_PLATE_LIMIT}"
+    );
+    let twice = |out: &granrs::solve::Output| {
+        let counts = out.stats["mode_counts"].as_array().unwrap();
+        let m = 2 * counts[0].as_u64().unwrap();
+        format!("[{m}, {m}]")
+    };
+    let b = run(&preset(&with(&[("boundary", "modes", &twice(&a))]), "fast"));
+    let y = b.stat("transmitted_fraction");
+    assert!(
+        (x - y).abs() < 1e-3,
+        "fast: {x} against twice its counts {y}"
+    );
+
+    let short = |edits: &[(&str, &str, &str)]| {
+        let mut e = vec![("", "t_end", "2e-4")];
+        e.extend_from_slice(edits);
+        with(&e)
+    };
+    let a = run(&short(&[]));
+    let b = run(&short(&[("boundary", "modes", &twice(&a))]));
+    let (x, y) = (
+        a.stat("transmitted_fraction"),
+        b.stat("transmitted_fraction"),
+    );
+    assert!(
+        (x - y).abs() < 1e-5,
+        "balanced: {x} against twice its counts {y}"
+    );
+
+    // a patch out of the plate is refused in metres, not in scaled lengths
+    let e = granrs::compile::compile(&scene(&with(&[("chains", "at", "[0.0001, 0.15]")])))
+        .expect_err("the Hertz disk leaves the plate");
+    assert_eq!(e.key, "chains.0.at.0", "{e}");
+    assert!(e.message.contains("(radius 1.6842e-4 m)"), "{e}");
 }

@@ -143,6 +143,78 @@ fn segment_factor(z: f64) -> f64 {
     }
 }
 
+/// What the load makes of a sine mode's amplitude at z = kappa a: a point
+/// takes it whole, a disk (on a line: a segment) averages it.
+fn load_factor(load: Load, dims: usize, z: f64) -> f64 {
+    match (load, dims) {
+        (Load::Point, _) => 1.0,
+        (Load::Disk, 2) => disk_factor(z),
+        (Load::Disk, _) => segment_factor(z),
+    }
+}
+
+/// Beyond this z = kappa a the square of a disk or segment factor is taken
+/// at its mean over an oscillation, which a quadrature would otherwise have
+/// to follow with points every fraction of a half-period.
+const MEAN_FACTOR_FROM: f64 = 30.0;
+
+/// The square of `load_factor`, at its mean over an oscillation beyond
+/// `MEAN_FACTOR_FROM`: J1(z) ~ sqrt(2/(pi z)) cos(z - 3 pi/4) makes
+/// (2 J1(z)/z)^2 ~ 4/(pi z^3), and (sin z/z)^2 ~ 1/(2 z^2).
+fn load_factor2(load: Load, dims: usize, z: f64) -> f64 {
+    match (load, dims) {
+        (Load::Disk, 2) if z > MEAN_FACTOR_FROM => 4.0 / (std::f64::consts::PI * z.powi(3)),
+        (Load::Disk, _) if z > MEAN_FACTOR_FROM => 0.5 / (z * z),
+        _ => load_factor(load, dims, z).powi(2),
+    }
+}
+
+/// Static compliance, at a contact, of every mode with |kappa| > `kappa`:
+/// the continuum form of sum phibar^2 / (M w^2) over them. Modes fill
+/// wavenumber space at prod(L)/pi^d per unit volume and sin^2 averages to
+/// 1/2 in each direction, so the sum is int S_d k^(d-1) f(k a)^2 /
+/// (pi^d rho w(k)^2) dk above `kappa` (S_d = 1, pi/2; f the load factor).
+/// The rectangle of counts ceil(kappa L / pi) leaves out only modes above
+/// `kappa`, so this bounds what it leaves out (within 2x, test
+/// `disk_residual_bounds_the_left_out_modes`). Finite for a plate and a
+/// string under any load; a point force on a membrane diverges like log k
+/// (not asked here).
+pub fn residual_compliance(b: &dyn Modal, load: Load, patch: f64, kappa: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    // 4-point Gauss-Legendre on panels in u = ln k
+    const X: [f64; 2] = [0.339_981_043_584_856_3, 0.861_136_311_594_052_6];
+    const W: [f64; 2] = [0.652_145_154_862_546_1, 0.347_854_845_137_453_9];
+    // the slowest tail (a point force on a string, ~1/k) is 1e-7 of the
+    // whole at k = e^16 kappa
+    const SPAN: f64 = 16.0;
+    let d = b.lengths().len();
+    let shell = if d == 2 { FRAC_PI_2 } else { 1.0 };
+    let norm = shell / (PI.powi(d as i32) * b.density());
+    // the integrand in u: g(k) k
+    let g = |u: f64| {
+        let k = u.exp();
+        norm * k.powi(d as i32) * load_factor2(load, d, k * patch) / b.omega2(k * k)
+    };
+    let (mut u, end) = (kappa.ln(), kappa.ln() + SPAN);
+    let mut sum = 0.0;
+    while u < end {
+        // a quarter radian of z a panel while the factor oscillates
+        let z = u.exp() * patch;
+        let h = if z < MEAN_FACTOR_FROM {
+            0.05f64.min(0.25 / z)
+        } else {
+            0.05
+        }
+        .min(end - u);
+        let c = u + 0.5 * h;
+        for (x, w) in X.iter().zip(W) {
+            sum += 0.5 * h * w * (g(c - 0.5 * h * x) + g(c + 0.5 * h * x));
+        }
+        u += h;
+    }
+    sum
+}
+
 /// Largest mode number along one direction whose frequency (the other
 /// directions at mode 1) stays within omega_max.
 fn max_index_for(b: &dyn Modal, dim: usize, omega_max: f64) -> usize {
@@ -232,12 +304,7 @@ pub fn build_modal_set(
                 continue;
             }
             set.considered += 1;
-            let z = kappa2.sqrt() * patch_radius;
-            let factor = match (load, dims) {
-                (Load::Point, _) => 1.0,
-                (Load::Disk, 2) => disk_factor(z),
-                (Load::Disk, _) => segment_factor(z),
-            };
+            let factor = load_factor(load, dims, kappa2.sqrt() * patch_radius);
             let mut excited = false;
             for (j, s) in sines.iter().enumerate() {
                 let shape = if dims == 2 {
@@ -344,6 +411,69 @@ mod tests {
         }
         // first zero of J1 at 3.8317
         assert!(disk_factor(3.831_705_970_207_512).abs() < 1e-12);
+    }
+
+    /// Under a point force the residual has closed forms with a foundation:
+    /// a plate's int k dk / (2 pi (D k^4 + k_f)) = (pi/2 - atan(K^2
+    /// sqrt(D/k_f))) / (4 pi sqrt(D k_f)), a string's int dk / (pi (T k^2
+    /// + k_f)) = (pi/2 - atan(K sqrt(T/k_f))) / (pi sqrt(T k_f)).
+    #[test]
+    fn point_residual_matches_closed_forms() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let (d, kf) = (52.4, 1e6);
+        let p = plate::Plate::new([0.3, 0.3], 5.4, d, kf);
+        for k in [100.0, 1e3, 1e4] {
+            let exact =
+                (FRAC_PI_2 - (k * k * (d / kf).sqrt()).atan()) / (4.0 * PI * (d * kf).sqrt());
+            let r = residual_compliance(&p, Load::Point, 0.0, k);
+            assert!(
+                (r / exact - 1.0).abs() < 1e-6,
+                "plate k {k}: {r:e} vs {exact:e}"
+            );
+        }
+        let (t, kf) = (0.1, 0.001);
+        let s = string::StringBoundary::new(400.0, 0.1, t, kf);
+        for k in [1.0, 10.0, 1e3] {
+            let exact = (FRAC_PI_2 - (k * (t / kf).sqrt()).atan()) / (PI * (t * kf).sqrt());
+            let r = residual_compliance(&s, Load::Point, 0.0, k);
+            // the 1/k tail beyond e^16 K is 1e-7 of the whole
+            assert!(
+                (r / exact - 1.0).abs() < 1e-6,
+                "string k {k}: {r:e} vs {exact:e}"
+            );
+        }
+    }
+
+    /// What the counts ceil(K L / pi) leave out of a centred disk's
+    /// compliance on a plate, summed mode by mode (odd-odd modes to 4096,
+    /// where z = 64), lies under the continuum residual, and within 2x of
+    /// it: the rule's bound is neither broken nor loose. Measured on both
+    /// sides of z = K a = 1, where the disk factor takes over.
+    #[test]
+    fn disk_residual_bounds_the_left_out_modes() {
+        use std::f64::consts::PI;
+        let (l, d, a) = (1.0, 1.0, 0.005);
+        let p = plate::Plate::new([l, l], 1.0, d, 0.0);
+        let m_max = 4096;
+        for m in [32usize, 128, 512] {
+            let kc = m as f64 * PI / l;
+            let mut left = 0.0;
+            for i in (1..=m_max).step_by(2) {
+                for j in (1..=m_max).step_by(2) {
+                    if i <= m && j <= m {
+                        continue;
+                    }
+                    let (kx, ky) = (i as f64 * PI / l, j as f64 * PI / l);
+                    let k2 = kx * kx + ky * ky;
+                    left += 4.0 * disk_factor(k2.sqrt() * a).powi(2) / (l * l * d * k2 * k2);
+                }
+            }
+            let r = residual_compliance(&p, Load::Disk, a, kc);
+            assert!(
+                r >= left && r < 2.0 * left,
+                "m {m}: residual {r:e}, left out {left:e}"
+            );
+        }
     }
 
     #[test]

@@ -122,6 +122,8 @@ pub(super) fn compile_scene<'py>(py: Python<'py>, scene_json: &str) -> PyResult<
             "warnings": m.warnings,
             "boundary_kind": m.boundary.kind_name(),
             "representation_choice": m.representation_choice,
+            "method_choice": sv.method_choice,
+            "mode_residual": m.mode_residual,
             "extrapolation": sv.extrapolate.then_some("richardson"),
             "patch_radius": m.patch_radius * u.length,
             "records": crate::record::records(&m, &sv),
