@@ -91,7 +91,9 @@ def row(label: str, s: dict, limit: float | None) -> dict:
 
 def convergence(name: str, limit: float) -> None:
     tc = granrs.Scene(scene(name, "balanced", COUNTS[name][0])).info()["contact_time"]
-    print("| m | modes | share left out | iterative Tc/400 | Tc/800 | extrapolated | error | error / share | splitting4 Tc/200 |")
+    print(
+        "| m | modes | share left out | iterative Tc/400 | Tc/800 | extrapolated | error | error / share | splitting4 Tc/200 |"
+    )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for m in COUNTS[name]:
         a, b = (run(scene(name, None, m, method="iterative", dt=tc / n)) for n in (400, 800))

@@ -113,11 +113,11 @@ fn compile_as(scene: &Scene) -> Result<(Model, Solver), SceneError> {
     let mut model = compile_model(scene)?;
     let solver = Solver::for_scene(scene, &model)?;
     if let (BoundaryModel::Modal(set), true) = (&model.boundary, solver.mollify) {
-        let lost = crate::scheme::splitting::filtered_compliance(set, solver.dt);
+        let lost = crate::boundary::mollifier::filtered_compliance(set, solver.dt);
         if lost > 0.01 {
             // the step at which the filter keeps 99% of the compliance
             let mut h = solver.dt;
-            while h > 0.0 && crate::scheme::splitting::filtered_compliance(set, h) > 0.01 {
+            while h > 0.0 && crate::boundary::mollifier::filtered_compliance(set, h) > 0.01 {
                 h *= 0.5;
             }
             model.warnings.push(format!(
@@ -148,8 +148,9 @@ const MAX_BACKWARD_GROWTH: f64 = 100.0;
 /// Modes the mollifier takes out of the coupling are never kicked and not
 /// counted.
 fn check_backward_growth(scene: &Scene, model: &Model, solver: &Solver) -> Result<(), SceneError> {
+    use crate::boundary::mollifier::mollifier;
     use crate::scene::Method;
-    use crate::scheme::splitting::{dkd, kahan_li6, mollifier, suzuki5, yoshida};
+    use crate::scheme::splitting::{dkd, kahan_li6, suzuki5, yoshida};
     let BoundaryModel::Modal(set) = &model.boundary else {
         return Ok(());
     };
@@ -688,31 +689,12 @@ pub const KAPPA_A_FAST: f64 = 6.0;
 pub const KAPPA_A_BALANCED: f64 = 11.0;
 pub const KAPPA_A_REFERENCE: f64 = 23.0;
 
-/// Largest share of the boundary contact's compliance (`ContactScales`)
-/// that the modes a plate or string preset leaves out may hold, as their
-/// static compliance (`boundary::residual_compliance`). The transmitted
-/// fraction moved by 0.05 to 0.55 times that share as modes were added (an
-/// SI plate, the scaled plate and string of docs/numerics.md, Accuracy
-/// presets), so these are the presets' targets 1e-3, 1e-5 and 1e-6 over
-/// 0.5.
-pub const RESIDUAL_FAST: f64 = 2e-3;
-pub const RESIDUAL_BALANCED: f64 = 2e-5;
-pub const RESIDUAL_REFERENCE: f64 = 2e-6;
-
 /// w Tc of the slowest mode a plate or string preset leaves out (Tc the
 /// fastest contact): a period shorter than any contact. Below it a mode is
 /// still driven in time with the contact, and its static compliance no
 /// longer measures its effect (the scaled plate's share factor 0.32 at
 /// w Tc = 3.6 rose to 0.9 at 1.8).
 pub const LEFT_OUT_OMEGA_TC: f64 = 2.0 * std::f64::consts::PI;
-
-pub fn residual_allowed(accuracy: Accuracy) -> f64 {
-    match accuracy {
-        Accuracy::Fast => RESIDUAL_FAST,
-        Accuracy::Balanced => RESIDUAL_BALANCED,
-        Accuracy::Reference => RESIDUAL_REFERENCE,
-    }
-}
 
 /// The boundary contact as the mode rule of a plate or string weighs what
 /// it leaves out (scaled): the fastest contact's duration, and the
@@ -761,7 +743,7 @@ fn preset_modes(
     } else {
         f64::INFINITY
     };
-    let allowed = residual_allowed(accuracy);
+    let allowed = crate::solver::residual_allowed(accuracy);
     let per_dim = if kind == BoundaryKind::Membrane {
         by_patch
     } else {

@@ -24,7 +24,7 @@ pub struct Solver {
     pub iteration_tolerance: f64,
     pub max_iterations: u32,
     /// Filter the contact coupling of modes with w h ~ 1 and above in the
-    /// splitting schemes (see `scheme::splitting::mollifier`).
+    /// splitting schemes (see `boundary::mollifier`).
     pub mollify: bool,
     pub max_energy_error: f64,
     /// Threads inside one run (`scheme::parallel`).
@@ -53,6 +53,27 @@ pub struct Solver {
 pub const ITERATIVE_STEPS_FAST: f64 = 60.0;
 pub const ITERATIVE_STEPS_BALANCED: f64 = 150.0;
 pub const ITERATIVE_STEPS_REFERENCE: f64 = 3600.0;
+
+/// Largest share of the boundary contact's compliance (`ContactScales`)
+/// that the modes a plate or string preset leaves out may hold, as their
+/// static compliance (`boundary::residual_compliance`). The transmitted
+/// fraction moved by 0.05 to 0.55 times that share as modes were added (an
+/// SI plate, the scaled plate and string of docs/numerics.md, Accuracy
+/// presets), so these are the presets' targets 1e-3, 1e-5 and 1e-6 over
+/// 0.5.
+pub const RESIDUAL_FAST: f64 = 2e-3;
+pub const RESIDUAL_BALANCED: f64 = 2e-5;
+pub const RESIDUAL_REFERENCE: f64 = 2e-6;
+
+/// The share of the boundary contact's compliance a preset may leave out
+/// (`RESIDUAL_*`).
+pub fn residual_allowed(accuracy: Accuracy) -> f64 {
+    match accuracy {
+        Accuracy::Fast => RESIDUAL_FAST,
+        Accuracy::Balanced => RESIDUAL_BALANCED,
+        Accuracy::Reference => RESIDUAL_REFERENCE,
+    }
+}
 
 /// Steps per fastest contact of the fixed-step accuracy presets, and the
 /// refusal limit (also the largest step `adaptive` may take).
@@ -198,7 +219,7 @@ impl Solver {
     /// the contact; `adaptive` would shrink its step to follow them, so for
     /// `reference` at the rate of its fixed step, Tc/1000) hold more of
     /// the contact's compliance than the preset's mode rule leaves out of
-    /// the boundary (`compile::residual_allowed`). Their loss is an error of
+    /// the boundary (`residual_allowed`). Their loss is an error of
     /// first order in the step (a plate's modes above w hold
     /// 2 / (pi w Z) of it): an SI plate at the `balanced` step came out
     /// 3.5e-4 off. `iterative` advances each mode exactly under a force
@@ -223,8 +244,8 @@ impl Solver {
             Some(dt) if accuracy != Accuracy::Reference => dt / model.scale.time,
             _ => model.contact_time / per_contact,
         };
-        let share = crate::scheme::splitting::lost_compliance(set, h) / model.contact_compliance;
-        let allowed = crate::compile::residual_allowed(accuracy);
+        let share = crate::boundary::mollifier::lost_compliance(set, h) / model.contact_compliance;
+        let allowed = residual_allowed(accuracy);
         (share > allowed).then(|| {
             format!(
                 "iterative: the modes {} cannot follow at a step of {} hold {share:.1e} of the boundary contact's compliance (the {} preset leaves out at most {allowed:e}); iterative keeps their quasi-static response at any step",

@@ -7,6 +7,7 @@
 
 pub mod field;
 pub mod membrane;
+pub mod mollifier;
 pub mod plate;
 pub mod string;
 
