@@ -69,19 +69,22 @@ each point (parse 7 us, compile 2 us, setup and tables 13 us, summary
 ``Scene::from_value``, ``compile``, ``run`` and ``metrics::summarize``) and
 ~3% of Python per chunk.
 
-Run again (2026-12-22, ``--scale --wait-idle 20``, load average 4 at the
-start from other work, falling) after chunks were given at least ~0.3 s of
-estimated work each (4000 points: 4 chunks, not 32), the extension moved
-to mimalloc and the summary's index stopped copying keys: 4000 points in
-memory, 1 worker 1.16 s for 0.95 s of core time (1.22x), 2 workers 2.06x
-faster; into a folder 1.22x, 7 files; ``granrs sweep --out`` of 10^5
-points 17.1 s for 26.5 s of core time (1.30x core time / 2 cores), 35
-files, peak RSS 383 MB; killed with 16 chunks written and run again: 0
-lost, 0 twice; LocalCluster 2.05x. The old and new builds alternated in
-one run (loaded): 1 worker 1.28-1.30x -> 1.17-1.19x, folder 1.26-1.29x
--> 1.23-1.25x. ``cargo run --release --example sweep_overhead`` splits a
+Run again (2026-12-22, ``--scale --wait-idle 20``, load average 1.3 at
+the start) after chunks were given at least ~0.3 s of estimated work each
+(4000 points: 4 chunks, not 32) and the summary's index stopped copying
+keys: 4000 points in memory, 1 worker 1.32 s for 1.00 s of core time
+(1.32x; 1.29x in two runs before it), 2 workers 1.96x faster; into a
+folder 1.30x, 7 files; ``granrs sweep --out`` of 10^5 points 16.3 s for
+23.9 s of core time (1.36x core time / 2 cores), 35 files, peak RSS
+396 MB; killed with 16 chunks written and run again: 0 lost, 0 twice;
+LocalCluster 1.53x (2.05x in an earlier run of the day: it scatters).
+With mimalloc as the extension's allocator the same run gave 1 worker
+1.22x, folder 1.22x, CLI 1.30x - but the extension then segfaulted now
+and then in pytest (2 runs of about 6, in a `_core` call at collection,
+pyarrow loaded: mimalloc's known clash with pyarrow's own copy), so it is
+not used. ``cargo run --release --example sweep_overhead`` splits a
 point's work around its steps in the core (edit 1.1 us, parse 4.5,
-compile 1.6, the run's setup and tables 6-9, summary 8).
+compile 1.6, the run's setup and tables 8-10, summary 8).
 """
 
 from __future__ import annotations

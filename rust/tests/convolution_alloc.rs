@@ -2,9 +2,7 @@
 //! built, and about what `History::bytes` promises while built.
 //!
 //! Counts are kept per thread, so the harness and tests running beside each
-//! other do not show up in them. Not with the `python` feature, whose
-//! extension sets the global allocator itself.
-#![cfg(not(feature = "python"))]
+//! other do not show up in them.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -126,6 +126,19 @@ pub fn of_medium(medium: &Medium, size: &[f64]) -> Box<dyn Modal> {
 /// Below this |phi| at every contact a mode is never excited and is dropped.
 pub const PHI_DROP: f64 = 1e-12;
 
+/// sin(pi t), exactly 0 at integer t: the argument is reduced by the
+/// nearest integer before it is multiplied by pi (whose rounding would
+/// otherwise leave ~t eps).
+pub(crate) fn sin_pi(t: f64) -> f64 {
+    let k = t.round();
+    let s = (std::f64::consts::PI * (t - k)).sin();
+    if k.rem_euclid(2.0) == 1.0 {
+        -s
+    } else {
+        s
+    }
+}
+
 /// 2 J1(z)/z, the average of a plane sine wave's amplitude over a disk.
 pub(crate) fn disk_factor(z: f64) -> f64 {
     if z < 1e-4 {
@@ -266,15 +279,18 @@ pub fn build_modal_set(
             w * w,
         ),
     };
-    // sines[chain][dim][m-1] = sin(m pi p_d / L_d)
+    // sines[chain][dim][m-1] = sin(m pi p_d / L_d), by sin_pi: a contact
+    // on a nodal line of mode m (p/L = 1/2 at the centre) gives exactly 0,
+    // where sin(m pi p/L) rounds to ~m pi/2 eps - above PHI_DROP from
+    // m ~ 6000 on, so a centred string of 2e6 modes kept its 1e6 even,
+    // unexcitable ones
     let sines: Vec<Vec<Vec<f64>>> = contacts
         .iter()
         .map(|p| {
             (0..dims)
                 .map(|d| {
-                    (1..=maxes[d])
-                        .map(|m| (m as f64 * PI * p[d] / l[d]).sin())
-                        .collect()
+                    let x = p[d] / l[d];
+                    (1..=maxes[d]).map(|m| sin_pi(m as f64 * x)).collect()
                 })
                 .collect()
         })
@@ -402,6 +418,28 @@ pub fn merge_degenerate(set: &mut ModalSet) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_centred_string_keeps_only_its_odd_modes() {
+        // phi_m = sin(m pi / 2) at the centre: zero for every even m
+        // (docs/model.md, the modes table: sin(n pi x/L)), however many
+        // modes are asked
+        for t in [0.25, 0.3, 1.75, 12.5, 1e6 + 0.5] {
+            let direct = (std::f64::consts::PI * t).sin();
+            assert!((sin_pi(t) - direct).abs() < 1e-15 * (1.0 + t), "{t}");
+        }
+        let b = string::StringBoundary::new(2.0, 1.0, 1.0, 0.0);
+        let set = build_modal_set(
+            &b,
+            &ModeSelection::Counts(vec![200_000]),
+            &[vec![1.0]],
+            Load::Point,
+            0.0,
+            true,
+        );
+        assert_eq!(set.omega.len(), 100_000);
+        assert!(set.index.iter().all(|i| i[0] % 2 == 1));
+    }
 
     #[test]
     fn disk_factor_matches_series() {

@@ -15,16 +15,6 @@ mod watch;
 
 use pyo3::prelude::*;
 
-/// The extension's allocator: a sweep point allocates and frees its model,
-/// state and tables on whichever pool thread runs it, and glibc's
-/// per-thread arenas made that ~10 us a point dearer (points of 0.25 ms;
-/// `benchmarks/sweep_efficiency.py --scale`, 4000 points in memory on one
-/// worker: 1.28-1.30x the stepping with glibc, 1.17-1.19x with mimalloc,
-/// the two builds alternated in one run). Only the extension sets it: the
-/// Rust library leaves the choice to its users.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
