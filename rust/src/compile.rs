@@ -373,7 +373,11 @@ pub fn compile_model(scene: &Scene) -> Result<Model, SceneError> {
                     (None, Some(w)) => omega_max_modes(modal.as_ref(), w * s.time)?,
                     (None, None) => rule()?,
                 };
-                if let (ModeSelection::Counts(c), true) = (&sel, kind != BoundaryKind::Membrane) {
+                let counts = match &sel {
+                    ModeSelection::Counts(c) if kind != BoundaryKind::Membrane => Some(c),
+                    _ => None,
+                };
+                if let Some(c) = counts {
                     // the counts keep every mode up to the least of c pi / L
                     let k = c
                         .iter()

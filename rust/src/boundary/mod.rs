@@ -196,8 +196,7 @@ fn load_factor2(load: Load, dims: usize, z: f64) -> f64 {
 pub fn residual_compliance(b: &dyn Modal, load: Load, patch: f64, kappa: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, PI};
     // 4-point Gauss-Legendre on panels in u = ln k
-    const X: [f64; 2] = [0.339_981_043_584_856_3, 0.861_136_311_594_052_6];
-    const W: [f64; 2] = [0.652_145_154_862_546_1, 0.347_854_845_137_453_9];
+    let gauss = crate::response::quadrature::Gauss::new(4);
     // the slowest tail (a point force on a string, ~1/k) is 1e-7 of the
     // whole at k = e^16 kappa
     const SPAN: f64 = 16.0;
@@ -220,10 +219,7 @@ pub fn residual_compliance(b: &dyn Modal, load: Load, patch: f64, kappa: f64) ->
             0.05
         }
         .min(end - u);
-        let c = u + 0.5 * h;
-        for (x, w) in X.iter().zip(W) {
-            sum += 0.5 * h * w * (g(c - 0.5 * h * x) + g(c + 0.5 * h * x));
-        }
+        sum += gauss.integrate(u, u + h, g);
         u += h;
     }
     sum
