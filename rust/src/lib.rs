@@ -57,3 +57,18 @@ pub fn simulate_with(scene: &Scene, observer: &mut dyn Observer) -> Result<Outpu
     plan::check_in_memory(&model, &solver)?;
     Ok(run(&model, &solver, observer)?)
 }
+
+// The integration tests are compiled into this crate's own test binary,
+// not into binaries of their own (`autotests = false`): a binary of its own
+// links the crate built a second time, without `cfg(test)`, and on the
+// test command's 2-core machine that second optimised build of granrs took
+// as long as the first (the test build 160 s -> 69 s, fresh clone). The
+// files keep to the public API through `granrs::` paths.
+#[cfg(test)]
+extern crate self as granrs;
+#[cfg(test)]
+#[path = "../tests/convolution_alloc.rs"]
+mod convolution_alloc;
+#[cfg(test)]
+#[path = "../tests/suite/main.rs"]
+mod suite;

@@ -1,8 +1,10 @@
 //! What `response::convolution::History` asks of the heap: nothing once
 //! built, and about what `History::bytes` promises while built.
 //!
-//! Counts are kept per thread, so the harness and tests running beside each
-//! other do not show up in them.
+//! Compiled into the library's test binary (`src/lib.rs`), whose global
+//! allocator this counting one then is, for every test: counts are kept per
+//! thread, so the harness and tests running beside each other do not show
+//! up in them.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -1,7 +1,7 @@
 //! `adaptive` on the graded event mesh (docs/numerics.md): its achieved
 //! error follows its tolerance with slope ~1, against exact answers.
 
-use crate::common::*;
+use super::common::*;
 
 use granrs::contact::HERTZ_DURATION;
 
@@ -35,7 +35,7 @@ fn pair_error(tol: f64) -> (f64, f64) {
 }
 
 fn dimer_toml(tol: f64, t_end: f64) -> String {
-    crate::common::dimer20_toml(
+    super::common::dimer20_toml(
         "free",
         &format!("method = \"adaptive\"\ntolerance = {tol:e}"),
         t_end,

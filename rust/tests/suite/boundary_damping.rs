@@ -5,7 +5,7 @@
 //! vibration text, e.g. Meirovitch, Fundamentals of Vibrations, 2001,
 //! sec. 2.8), and the energy balance total + dissipated = E_in.
 
-use crate::common::*;
+use super::common::*;
 
 /// One granule on a string kept to its first mode (w_1 = pi sqrt(T/rho)/L
 /// = pi): the granule strikes, rebounds, and leaves the mode vibrating

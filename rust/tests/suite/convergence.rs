@@ -1,7 +1,7 @@
 //! Observed orders of the schemes (docs/numerics.md) and the adaptive
 //! scheme's tolerance control, on the reference scene.
 
-use crate::common::*;
+use super::common::*;
 
 fn reference_with(method: &str, extra: &[(&str, &str, &str)]) -> granrs::solve::Output {
     let mut edits = vec![

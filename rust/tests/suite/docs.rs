@@ -1,6 +1,6 @@
 //! docs/scene.md is generated from the schema's key table, so the page
 //! cannot drift from what the engine accepts. Regenerate with
-//! `GRANRS_WRITE_DOCS=1 cargo test --test suite docs::`.
+//! `GRANRS_WRITE_DOCS=1 cargo test --lib suite::docs::`.
 
 use std::path::PathBuf;
 
@@ -23,7 +23,7 @@ fn scene_reference_matches_the_schema() {
     }
     assert!(
         text == expected,
-        "docs/scene.md is out of date: run GRANRS_WRITE_DOCS=1 cargo test --test suite docs::"
+        "docs/scene.md is out of date: run GRANRS_WRITE_DOCS=1 cargo test --lib suite::docs::"
     );
 }
 

@@ -3,7 +3,7 @@
 //! balance, impulse equivalence, the linearised sound speed of a
 //! precompressed chain and static equilibrium.
 
-use crate::common::*;
+use super::common::*;
 use granrs::contact::{alpha_for_restitution, hc_restitution};
 
 fn pair(v: f64, extra: &str, dt: f64, t_end: f64) -> String {

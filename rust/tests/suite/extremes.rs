@@ -3,7 +3,7 @@
 //! physically right limit where there is one. Bigger cases live in
 //! benchmarks/extremes.py.
 
-use crate::common::*;
+use super::common::*;
 
 fn small_membrane(extra: &[(&str, &str, &str)]) -> String {
     let mut e = vec![

@@ -6,7 +6,7 @@
 //! plan within its limit. A fixed seed keeps the cases the same on every
 //! run (a failure prints the scene that caused it).
 
-use crate::common::*;
+use super::common::*;
 use serde_json::{json, Value};
 
 /// xorshift64*: deterministic, no dependency.

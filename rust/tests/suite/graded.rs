@@ -2,7 +2,7 @@
 //! orders through Hertz contact onsets and releases, against analytic values
 //! and conservation laws.
 
-use crate::common::*;
+use super::common::*;
 
 use granrs::contact::HERTZ_DURATION;
 
@@ -77,7 +77,7 @@ fn two_spheres_phase_is_sixth_order() {
 }
 
 fn dimer_toml(boundary: &str, method: &str, dt: f64, t_end: f64) -> String {
-    crate::common::dimer20_toml(
+    super::common::dimer20_toml(
         boundary,
         &format!("method = \"{method}\"\ndt = {dt}"),
         t_end,

@@ -25,7 +25,7 @@ fn close(a: f64, b: f64, what: &str) {
 
 /// Steps both implementations side by side and compares after every step.
 fn same_as_old(toml: &str, steps: usize) {
-    let (model, solver) = granrs::compile(&crate::common::scene(toml)).unwrap();
+    let (model, solver) = granrs::compile(&super::common::scene(toml)).unwrap();
     let fractions: Vec<f64> = match solver.method {
         granrs::scene::Method::Splitting4 => splitting::yoshida().to_vec(),
         _ => splitting::STRANG.to_vec(),
@@ -115,7 +115,7 @@ struct Stored {
 }
 
 fn check(st: &Stored) {
-    let out = crate::common::run(&st.toml);
+    let out = super::common::run(&st.toml);
     assert_eq!(out.stat("steps"), st.steps);
     for &(k, want) in st.values {
         let got = out.stat(k);
@@ -157,7 +157,7 @@ const MEMBRANE_TWO: &str = "units = \"scaled\"\nt_end = 80.0\n[boundary]\nkind =
 #[test]
 fn reference_scene_matches_stored_values() {
     check(&Stored {
-        toml: crate::common::reference_toml(),
+        toml: super::common::reference_toml(),
         values: &[
             ("e_boundary_end", 0.18805455733347626),
             ("e_chains_end", 0.3119453083278788),
@@ -169,8 +169,8 @@ fn reference_scene_matches_stored_values() {
         per_chain: &[0.3119453083278788],
         steps: 15000.0,
     });
-    let split4 = crate::common::edit(
-        &crate::common::reference_toml(),
+    let split4 = super::common::edit(
+        &super::common::reference_toml(),
         &[("solver", "method", "\"splitting4\"")],
     );
     check(&Stored {
@@ -221,7 +221,7 @@ fn multi_chain_scenes_match_stored_values() {
     // from Yoshida's composition to Kahan-Li's: 678 steps, 34 rejected,
     // 0.6197412369305606, 0.005258763022667301, 7.7e-11.)
     let adaptive = chain_toml("wall", "adaptive", 0.05, 20.0, TWO_ON_WALL);
-    let out = crate::common::run(&adaptive);
+    let out = super::common::run(&adaptive);
     assert_eq!(
         (out.stat("steps"), out.stat("rejected_steps")),
         (595.0, 2.0)

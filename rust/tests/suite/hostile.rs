@@ -2,7 +2,7 @@
 //! hangs): each ends in the right number, a refusal naming the key the user
 //! wrote, or a finished run within its memory plan, in seconds.
 
-use crate::common::*;
+use super::common::*;
 
 /// The reference scene with t_end = 6 and 4 granules.
 fn small() -> String {

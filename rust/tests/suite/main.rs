@@ -1,9 +1,8 @@
-//! The integration tests, one binary (one link of the crate and its
-//! dependencies, not twenty): each module is a file of tests beside this
-//! one, `common` their shared scenes. Run one file's tests with
-//! `cargo test --test suite NAME::` (e.g. `graded::`).
-//! `convolution_alloc` stays a binary of its own: it sets the global
-//! allocator.
+//! The integration tests: each module is a file of tests beside this one,
+//! `common` their shared scenes. They are compiled into the library's test
+//! binary (`src/lib.rs`, `#[cfg(test)] mod suite`) and use the crate only
+//! through `granrs::` paths, as a user would. Run one file's tests with
+//! `cargo test --lib suite::NAME::` (e.g. `suite::graded::`).
 
 mod adaptive;
 mod boundary_damping;

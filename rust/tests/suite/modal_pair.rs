@@ -42,8 +42,8 @@ fn the_multi_chain_pass_equals_the_single_chain_pass() {
             if method == "splitting4" && !damping.is_empty() {
                 continue; // refused: a backward stage
             }
-            let one = crate::common::run(&membrane(method, damping, false));
-            let two = crate::common::run(&membrane(method, damping, true));
+            let one = super::common::run(&membrane(method, damping, false));
+            let two = super::common::run(&membrane(method, damping, true));
             // the idle chain keeps more modes (those only it excites); they
             // stay at rest, so only the order of the sums differs
             assert!(two.stat("modes") > one.stat("modes"));
@@ -76,7 +76,7 @@ fn an_exported_pair_imported_again_continues_the_run() {
                 continue;
             }
             let (model, solver) =
-                granrs::compile(&crate::common::scene(&membrane(method, damping, false))).unwrap();
+                granrs::compile(&super::common::scene(&membrane(method, damping, false))).unwrap();
             let n = match &model.boundary {
                 BoundaryModel::Modal(set) => ModalSet::len(set),
                 _ => unreachable!("a membrane of modes"),

@@ -1,7 +1,7 @@
 //! Physics checks of the core, each against an analytic value, a
 //! conservation law or a limit.
 
-use crate::common::*;
+use super::common::*;
 
 use granrs::contact::HERTZ_DURATION;
 

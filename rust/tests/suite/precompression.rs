@@ -6,7 +6,7 @@
 //! equilibrium (nothing moves without an impulse); the energy balance with
 //! the static force's work, of second order in dt.
 
-use crate::common::*;
+use super::common::*;
 
 const L: f64 = 100.0;
 const T: f64 = 1.0;

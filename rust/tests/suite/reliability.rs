@@ -3,7 +3,7 @@
 //! a hang or an allocation failure. Each case is the reference scene with
 //! t_end = 6 and 4 granules plus the edit shown.
 
-use crate::common::*;
+use super::common::*;
 
 fn small() -> String {
     edit(

@@ -3,7 +3,7 @@
 //! equal to rounding); the exact kernel gives the limit the modal sums
 //! converge to as their counts grow.
 
-use crate::common::*;
+use super::common::*;
 
 fn with_response(toml: &str, kernel: &str) -> String {
     let t = edit(

@@ -3,7 +3,7 @@
 //! same tables as the uninterrupted run (bitwise: the checkpoint holds each
 //! scheme's own stored pair).
 
-use crate::common::*;
+use super::common::*;
 use granrs::checkpoint::Checkpoint;
 use granrs::record::{ColumnData, Table};
 use granrs::{Observer, Output};

@@ -2,7 +2,7 @@
 //! bit as on one thread: the chunks and the order their sums are added in do
 //! not depend on the thread count (`scheme::parallel`).
 
-use crate::common::*;
+use super::common::*;
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {

@@ -2,7 +2,7 @@
 //! scene give the same scaled results; a chain-only scene is invariant under
 //! a change of impact velocity in scaled units.
 
-use crate::common::*;
+use super::common::*;
 
 fn si_chain_toml(v0: f64) -> String {
     format!(

@@ -1,7 +1,7 @@
 //! Every refusal rule of docs/scene.md: the scene is refused before any work
 //! starts, and the message names the key.
 
-use crate::common::*;
+use super::common::*;
 
 fn refused(toml: &str) -> granrs::SceneError {
     match granrs::Scene::from_toml_str(toml).and_then(|s| granrs::compile(&s).map(|_| ())) {
