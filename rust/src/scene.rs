@@ -83,7 +83,8 @@ pub enum Method {
     /// Suzuki's 5-stage 4th-order composition on the graded event mesh
     /// (`scheme::graded`).
     Graded4,
-    /// Yoshida's 7-stage 6th-order composition on the graded event mesh.
+    /// Kahan and Li's 9-stage 6th-order composition on the graded event
+    /// mesh.
     Graded6,
 }
 
@@ -1273,19 +1274,6 @@ fn validate_solver(scene: &Scene) -> Result<(), SceneError> {
                 format!("= \"{}\": a response boundary is stepped by the iterative scheme (velocity Verlet and an implicit contact solve against its kernel); leave solver.method out or set it to \"iterative\"", m.name()),
             )
             .with_allowed("\"iterative\""));
-        }
-    }
-    if method.is_graded() && scene.boundary.flexible().is_some() {
-        if let Some(i) = scene
-            .chains
-            .iter()
-            .position(|c| c.common().boundary_damped())
-        {
-            return Err(SceneError::new(
-                "solver.method",
-                format!("= \"{}\": the graded methods take contact damping as an exact kick at fixed positions, and on a flexible boundary chains.{i}'s dissipating boundary contact couples that kick to the boundary's modes, which it does not solve; use iterative or splitting, or keep that contact elastic (chains.{i}.boundary_restitution = 1)", method.name()),
-            )
-            .with_allowed("\"iterative\", \"splitting\", \"splitting4\", \"adaptive\""));
         }
     }
     // boundary damping runs with every modal method; a composition's

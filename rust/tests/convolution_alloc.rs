@@ -1,5 +1,7 @@
 //! What `response::convolution::History` asks of the heap: nothing once
-//! built, and about what `History::bytes` promises while built.
+//! built, and about what `History::bytes` promises while built; and the
+//! graded steps with a dissipating boundary contact (the exact kick's
+//! boundary rows): nothing once their stage sets are cached.
 //!
 //! Compiled into the library's test binary (`src/lib.rs`), whose global
 //! allocator this counting one then is, for every test: counts are kept per
@@ -134,5 +136,39 @@ fn bytes_estimates_what_is_held() {
             "{n_out}x{n_src} {steps}: building peaks at {peak} bytes"
         );
         drop(h);
+    }
+}
+
+/// A bead struck onto a membrane (4 x 4 modes), its contact dissipating,
+/// on `graded4` and `graded6`: a second pass over the same run, its step
+/// lengths' stage sets cached by the first, allocates nothing - the exact
+/// kick with the boundary's rows, the impulses on the modes and the pending
+/// kick folded into the stored pair all work in scratch sized at
+/// construction.
+#[test]
+fn graded_steps_with_a_dissipating_boundary_contact_do_not_allocate() {
+    use granrs::scheme::graded::Graded;
+    for method in ["graded4", "graded6"] {
+        let toml = format!(
+            "t_end = 12.0\n[boundary]\nkind = \"membrane\"\nsize = [40.0, 40.0]\ndensity = 0.1\ntension = 0.1\nmodes = [4, 4]\npatch_radius = 2.0\n[[chains]]\nkind = \"dimer\"\ngranules = 2\nmass_ratio = 0.5\nvelocity = 1.0\nrestitution = 0.8\nrestitution_speed = 1.0\n[solver]\nmethod = \"{method}\"\ndt = 0.04\n"
+        );
+        let scene = granrs::Scene::from_toml_str(&toml).unwrap();
+        let (model, solver) = granrs::compile(&scene).unwrap();
+        let mut g = Graded::new(&model, &solver, &granrs::State::new(&model)).unwrap();
+        let mut counts = Vec::new();
+        let mut dissipated = 0.0;
+        for _ in 0..2 {
+            let mut s = granrs::State::new(&model);
+            g.init(&model, &mut s);
+            let before = calls();
+            while s.t < 12.0 {
+                g.step(&model, &mut s, 12.0).unwrap();
+                dissipated += s.p_diss.abs();
+            }
+            counts.push(calls() - before);
+        }
+        println!("{method}: allocations {counts:?}");
+        assert!(dissipated > 0.0, "{method}: the contacts dissipate");
+        assert_eq!(counts[1], 0, "{method}: the steps allocated");
     }
 }

@@ -11,6 +11,8 @@
 //! sum F d, which now holds the viscous part) and the dissipated power
 //! (F - k d^(3/2)) d' at the step's end velocities is set into the state.
 
+use nalgebra::DMatrix;
+
 use crate::contact::hc_force;
 use crate::model::{BoundaryModel, Model};
 use crate::state::State;
@@ -47,6 +49,15 @@ pub struct Damping {
     force: Vec<f64>,
     term: Vec<f64>,
     image: Vec<f64>,
+    /// The exact kick's boundary rows, per chain (`kick` with a Gram
+    /// matrix): the force on the boundary at the piece's start, the viscous
+    /// force of the current term, the contact velocity's current and next
+    /// terms, and the impulse each boundary contact passed over the kick.
+    boundary_force: Vec<f64>,
+    boundary_p: Vec<f64>,
+    w_term: Vec<f64>,
+    w_image: Vec<f64>,
+    impulse: Vec<f64>,
 }
 
 /// A term of the exact kick's series below this fraction of the largest
@@ -89,7 +100,13 @@ impl Damping {
             }
         }
         let n = model.granules() + 1;
+        let nc = model.chains.len();
         Some(Damping {
+            boundary_force: vec![0.0; nc],
+            boundary_p: vec![0.0; nc],
+            w_term: vec![0.0; nc],
+            w_image: vec![0.0; nc],
+            impulse: vec![0.0; nc],
             contacts,
             on_boundary: flexible.iter().any(|&a| a > 0.0),
             flexible,
@@ -125,16 +142,33 @@ impl Damping {
     /// order (docs/numerics.md, Graded event mesh). A contact whose force
     /// the law clips to zero at the kick's start is held at zero through
     /// it. Allocation-free; `ext` the drive force on each chain's granule 0.
-    pub fn kick(&mut self, model: &Model, s: &mut State, kappa: f64, ext: &[f64]) {
+    ///
+    /// `gram`: the boundary's sum_k phi_i phi_j / M over the modes the
+    /// scheme couples (a modal boundary), when a boundary contact
+    /// dissipates. Its force then depends on the boundary's contact
+    /// velocity, which the same force moves along phi at fixed modal
+    /// displacements: the contact velocities `s.wdot_c` join the flow as
+    /// one more velocity per chain, W' = gram F, and the impulse of each
+    /// boundary contact over the kick is left in `impulse` for the modes.
+    pub fn kick(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        kappa: f64,
+        ext: &[f64],
+        gram: Option<&DMatrix<f64>>,
+    ) {
         let n = model.granules();
+        let gram = gram.filter(|_| self.on_boundary);
+        debug_assert!(
+            gram.is_some() || !self.on_boundary,
+            "a dissipating flexible boundary contact needs the boundary's Gram matrix"
+        );
         // F = base + gamma d', fixed through the kick: `force` holds base
         self.gamma[..n].fill(0.0);
         self.force[..n].copy_from_slice(&s.f[..n]);
+        self.impulse.fill(0.0);
         for &(g, alpha, site) in &self.contacts {
-            debug_assert!(
-                !matches!(site, Site::Flexible(_)),
-                "the exact kick takes no flexible boundary contact (refused in validation)"
-            );
             let f_el = s.f[g];
             if f_el > 0.0 {
                 let gamma = 1.5 * alpha * f_el;
@@ -157,6 +191,14 @@ impl Damping {
                 left = self.gamma[g];
             }
         }
+        if let Some(p) = gram {
+            for j in 0..model.chains.len() {
+                let row: f64 = (0..model.chains.len())
+                    .map(|i| p[(j, i)].abs() * self.gamma[model.chains[i].last()])
+                    .sum();
+                norm = norm.max(2.0 * row);
+            }
+        }
         // (NaN compares false: one piece, and the run's guards see it)
         let pieces = (2.0 * kappa.abs() * norm).ceil();
         let pieces = if pieces > 1.0 {
@@ -166,8 +208,17 @@ impl Damping {
         };
         let piece = kappa / pieces as f64;
         for _ in 0..pieces {
-            self.flow(model, s, piece, ext);
+            match gram {
+                None => self.flow(model, s, piece, ext),
+                Some(p) => self.flow_boundary(model, s, piece, ext, p),
+            }
         }
+    }
+
+    /// Per chain, the impulse its boundary contact passed to the boundary
+    /// over the last `kick` with a Gram matrix.
+    pub fn impulse(&self) -> &[f64] {
+        &self.impulse
     }
 
     /// One piece of `kick`: the series from the accelerations at the
@@ -223,6 +274,90 @@ impl Damping {
         }
     }
 
+    /// `flow` with the boundary's contact velocities as one more velocity
+    /// per chain (`kick`): the last granule's contact closes at v - W, and
+    /// W moves by `gram` times the boundary forces. The impulse of each
+    /// boundary force is summed term by term: the integral of the series,
+    /// kappa / (k + 2) times the viscous force of its k-th term.
+    fn flow_boundary(
+        &mut self,
+        model: &Model,
+        s: &mut State,
+        kappa: f64,
+        ext: &[f64],
+        gram: &DMatrix<f64>,
+    ) {
+        let nc = model.chains.len();
+        let mut vmax = 0.0f64;
+        for (c, ch) in model.chains.iter().enumerate() {
+            let mut left = ext.get(c).copied().unwrap_or(0.0);
+            for g in ch.range() {
+                let rate = if g == ch.last() {
+                    s.v[g] - s.wdot_c[c]
+                } else {
+                    s.v[g] - s.v[g + 1]
+                };
+                let f = self.force[g] + self.gamma[g] * rate;
+                self.term[g] = kappa * (left - f) * model.inv_mass[g];
+                left = f;
+            }
+            self.boundary_force[c] = left;
+            for g in ch.range() {
+                s.v[g] += self.term[g];
+                vmax = vmax.max(s.v[g].abs());
+            }
+        }
+        for j in 0..nc {
+            let mut w = 0.0;
+            for i in 0..nc {
+                w += gram[(j, i)] * self.boundary_force[i];
+            }
+            self.w_term[j] = kappa * w;
+            self.impulse[j] += kappa * self.boundary_force[j];
+        }
+        for j in 0..nc {
+            s.wdot_c[j] += self.w_term[j];
+            vmax = vmax.max(s.wdot_c[j].abs());
+        }
+        for k in 1..SERIES_MAX {
+            let scale = kappa / (k + 1) as f64;
+            let mut tmax = 0.0f64;
+            for (c, ch) in model.chains.iter().enumerate() {
+                let mut left = 0.0;
+                for g in ch.range() {
+                    let rate = if g == ch.last() {
+                        self.term[g] - self.w_term[c]
+                    } else {
+                        self.term[g] - self.term[g + 1]
+                    };
+                    let p = self.gamma[g] * rate;
+                    let next = scale * (left - p) * model.inv_mass[g];
+                    self.image[g] = next;
+                    s.v[g] += next;
+                    tmax = tmax.max(next.abs());
+                    left = p;
+                }
+                self.boundary_p[c] = left;
+            }
+            for j in 0..nc {
+                let mut w = 0.0;
+                for i in 0..nc {
+                    w += gram[(j, i)] * self.boundary_p[i];
+                }
+                let next = scale * w;
+                self.w_image[j] = next;
+                s.wdot_c[j] += next;
+                tmax = tmax.max(next.abs());
+                self.impulse[j] += scale * self.boundary_p[j];
+            }
+            std::mem::swap(&mut self.term, &mut self.image);
+            std::mem::swap(&mut self.w_term, &mut self.w_image);
+            if tmax <= SERIES_TOL * vmax || tmax == 0.0 {
+                break;
+            }
+        }
+    }
+
     /// Before a stage of step `tau`: the opening kick's (tau/2) a, from the
     /// forces in the state (those the stage opens with) and the drive
     /// forces `ext` on each chain's granule 0.
@@ -252,6 +387,20 @@ impl Damping {
                     Site::Flexible(_) => continue,
                 };
                 s.f[g] = hc_force(f_el, alpha, rate);
+            }
+        }
+    }
+
+    /// At a step's end of the exact kicks: each flexible boundary contact's
+    /// Hunt-Crossley force at the end velocities, from its elastic force in
+    /// the state (what `apply` does for the other contacts).
+    pub fn boundary_law(&self, s: &mut State) {
+        for &(g, alpha, site) in &self.contacts {
+            if let Site::Flexible(_) = site {
+                let f_el = s.f[g];
+                if f_el > 0.0 {
+                    s.f[g] = hc_force(f_el, alpha, rate(s, g, site));
+                }
             }
         }
     }

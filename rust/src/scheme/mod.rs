@@ -47,6 +47,11 @@ pub struct Scheme {
     /// predicted closing speed: the graded methods, whose order needs both
     /// sub-flows exact.
     exact_kicks: bool,
+    /// The exact kicks carry a dissipating boundary contact's reaction on
+    /// the modes (`Damping::kick` with the boundary's Gram matrix): the
+    /// modes then take each kick as the impulses it leaves, `impulse`.
+    boundary_kicks: bool,
+    impulse: Vec<f64>,
     /// Drive forces of the chains at the current stage boundary (scratch).
     ext: Vec<f64>,
 }
@@ -126,6 +131,11 @@ impl Scheme {
             )),
             _ => Kind::Verlet(fractions),
         };
+        let damping = damping::Damping::new(model);
+        let exact_kicks = method.is_graded() && model.damping.is_some();
+        let boundary_kicks = exact_kicks
+            && matches!(kind, Kind::Splitting(_))
+            && damping.as_ref().is_some_and(|d| d.on_boundary());
         Ok(Scheme {
             kind,
             dkd,
@@ -133,8 +143,10 @@ impl Scheme {
             h,
             t0: 0.0,
             n: 0,
-            damping: damping::Damping::new(model),
-            exact_kicks: method.is_graded() && model.damping.is_some(),
+            damping,
+            exact_kicks,
+            boundary_kicks,
+            impulse: vec![0.0; model.chains.len()],
             ext: vec![0.0; model.chains.len()],
         })
     }
@@ -274,21 +286,26 @@ impl Scheme {
                     Kind::Splitting(sp) => sp.tau(pass),
                     _ => fraction * h,
                 };
+                self.impulse.fill(0.0);
                 if let Some(kappa) = kick {
                     self.drive_at(model, t_kick);
                     if let (true, Some(d)) = (self.exact_kicks, &mut self.damping) {
-                        d.kick(model, s, kappa, &self.ext);
+                        d.kick(model, s, kappa, &self.ext, gram(&self.kind));
+                        if self.boundary_kicks {
+                            self.impulse.copy_from_slice(d.impulse());
+                        }
                         kick = None;
                     }
                 }
                 self.chains.kick_drift(s, kick, drift, pass + 1 == passes);
                 t_kick += drift;
+                let exact = self.boundary_kicks.then_some(&self.impulse[..]);
                 result = match &mut self.kind {
                     Kind::Verlet(_) => {
                         self.chains.rigid_contacts(s);
                         Ok(())
                     }
-                    kind => boundary_contacts(kind, model, s, pass, self.damping.as_ref()),
+                    kind => boundary_contacts(kind, model, s, pass, self.damping.as_ref(), exact),
                 };
                 if result.is_err() {
                     break;
@@ -310,6 +327,11 @@ impl Scheme {
         // stage boundaries in time, for the drive forces
         let mut t_stage = s.t;
         let extra = self.damping.is_some() || model.drives.is_some();
+        if let (true, Kind::Splitting(sp)) = (self.boundary_kicks, &self.kind) {
+            // before the forces go back to elastic: the pending half kick
+            // is (tau/2) f with the forces the last step ended with
+            sp.pending_impulse(model, s, &mut self.impulse);
+        }
         if let (true, Some(d)) = (self.exact_kicks, &self.damping) {
             d.elastic(model, s);
         }
@@ -326,7 +348,15 @@ impl Scheme {
                 (true, Some(d)) => {
                     // the previous stage's closing half kick and this
                     // one's opening half, at the same positions: one flow
-                    d.kick(model, s, 0.5 * (prev.unwrap_or(0.0) + tau), &self.ext);
+                    let kappa = 0.5 * (prev.unwrap_or(0.0) + tau);
+                    d.kick(model, s, kappa, &self.ext, gram(&self.kind));
+                    if self.boundary_kicks {
+                        // the first stage's modes still hold the last
+                        // step's closing half kick
+                        for (i, &j) in self.impulse.iter_mut().zip(d.impulse()) {
+                            *i = if stage == 0 { *i + j } else { j };
+                        }
+                    }
                     self.chains.kick_drift(s, None, tau, stage + 1 == stages);
                 }
                 (false, Some(d)) => {
@@ -335,9 +365,10 @@ impl Scheme {
                 }
                 (_, None) => self.chains.stage(s, prev, tau, stage + 1 == stages),
             }
+            let exact = self.boundary_kicks.then_some(&self.impulse[..]);
             match &mut self.kind {
                 Kind::Verlet(_) => self.chains.rigid_contacts(s),
-                kind => boundary_contacts(kind, model, s, stage, self.damping.as_ref())?,
+                kind => boundary_contacts(kind, model, s, stage, self.damping.as_ref(), exact)?,
             }
             if let (false, Some(d)) = (self.exact_kicks, &self.damping) {
                 d.apply(s);
@@ -360,9 +391,16 @@ impl Scheme {
     fn close_damped(&mut self, model: &Model, s: &mut State, tau: f64) {
         match (self.exact_kicks, &mut self.damping) {
             (true, Some(d)) => {
-                d.kick(model, s, 0.5 * tau, &self.ext);
+                d.kick(model, s, 0.5 * tau, &self.ext, gram(&self.kind));
+                if let (true, Kind::Splitting(sp)) = (self.boundary_kicks, &self.kind) {
+                    sp.close_velocity(s, d.impulse());
+                }
                 d.open(model, s, 0.0, &self.ext);
                 d.apply(s);
+                if let (true, Kind::Splitting(sp)) = (self.boundary_kicks, &mut self.kind) {
+                    d.boundary_law(s);
+                    sp.close_exact(model, s, d.impulse());
+                }
                 self.chains.finish(s, 0.0);
             }
             _ => self.chains.finish(s, tau),
@@ -508,6 +546,11 @@ impl Scheme {
 /// The boundary's part of a stage. Out of line: inlined into `step` (as
 /// the Python extension's build did), the modal passes' setup ran every
 /// step of every scheme, ~50 ns a step of a 20-granule chain on a free end.
+///
+/// `exact`: the stage's opening kick as each chain's impulse on the modes
+/// (the exact kicks, which take a dissipating boundary contact's law
+/// themselves); otherwise such a contact's law is part of the boundary
+/// solve.
 #[inline(never)]
 fn boundary_contacts(
     kind: &mut Kind,
@@ -515,17 +558,26 @@ fn boundary_contacts(
     s: &mut State,
     stage: usize,
     damping: Option<&damping::Damping>,
+    exact: Option<&[f64]>,
 ) -> Result<(), RunError> {
-    // a dissipating boundary contact: its law is part of the boundary solve
-    let damping = damping.filter(|d| d.on_boundary());
+    let damping = damping.filter(|d| d.on_boundary() && exact.is_none());
     match kind {
         Kind::Iterative(it) => it.advance_modes(model, s, damping),
         Kind::Splitting(sp) => {
-            sp.advance_modes(model, s, stage, damping);
+            sp.advance_modes(model, s, stage, damping, exact);
             Ok(())
         }
         Kind::Response(r) => r.advance(model, s, damping),
         Kind::Verlet(_) => Ok(()),
+    }
+}
+
+/// The boundary's Gram matrix for the exact kicks (a modal boundary
+/// stepped by the splitting; None otherwise).
+fn gram(kind: &Kind) -> Option<&nalgebra::DMatrix<f64>> {
+    match kind {
+        Kind::Splitting(sp) => Some(sp.gram()),
+        _ => None,
     }
 }
 

@@ -178,6 +178,10 @@ pub struct Splitting {
     /// Damped boundary: each mode's 2 zeta w, for `retime` (empty when
     /// undamped).
     gamma: Vec<f64>,
+    /// The energy sum of the last pass, and per chain the closing kick's
+    /// impulse beyond the pending (tau/2) f (`close_exact`).
+    e_partial: f64,
+    rest: Vec<f64>,
 }
 
 /// The damped single-chain pass: `pass_chunk` with the velocity's own
@@ -444,6 +448,8 @@ impl Splitting {
             acc_g: 0.0,
             p_boundary: 0.0,
             gamma: set.gamma.clone(),
+            e_partial: 0.0,
+            rest: vec![0.0; nc],
         }
     }
 
@@ -671,24 +677,46 @@ impl Splitting {
         s.e_boundary = 0.0;
     }
 
+    /// One stage's pass and the boundary contacts at its end. `exact`: the
+    /// kick that opens the stage is given as each chain's impulse (the
+    /// exact kicks of the graded methods, `Damping::kick`), and the kick
+    /// that closes it is the caller's too: the contact velocities and the
+    /// boundary energy are left at the drift's end, for the next kick or
+    /// `close_exact`.
     pub fn advance_modes(
         &mut self,
         model: &Model,
         s: &mut State,
         stage: usize,
         damping: Option<&Damping>,
+        exact: Option<&[f64]>,
     ) {
         let nc = model.chains.len();
-        for (j, ch) in model.chains.iter().enumerate() {
-            self.f_old[j] = s.f[ch.last()];
-        }
+        let kick = match exact {
+            Some(impulse) => {
+                self.f_old.copy_from_slice(impulse);
+                1.0
+            }
+            None => {
+                for (j, ch) in model.chains.iter().enumerate() {
+                    self.f_old[j] = s.f[ch.last()];
+                }
+                self.stages[stage].kick
+            }
+        };
         let damped = self.damped();
-        let e_partial = self.pass(stage);
+        let e_partial = self.pass(stage, kick);
         for (j, ch) in model.chains.iter().enumerate() {
             let d = s.u[ch.last()] - self.acc_w[j] - model.gap[ch.last()];
             set_boundary_contact(model, s, j, d);
             self.f_old[j] = s.f[ch.last()];
             s.w_c[j] = self.acc_w[j];
+        }
+        if exact.is_some() {
+            self.e_partial = e_partial;
+            s.wdot_c[..nc].copy_from_slice(&self.acc_s[..nc]);
+            s.e_boundary = e_partial;
+            return;
         }
         // v = v~ + (tau/2M) f in closed form (see the module doc of `scheme`)
         let tau = self.stages[stage].pending;
@@ -709,6 +737,98 @@ impl Splitting {
         if damped {
             self.p_boundary = self.dissipated_power(tau);
         }
+    }
+
+    /// sum_k phi_i phi_j / M over the modes the contacts couple to (the
+    /// mollified ones): the boundary's inverse mass at its contacts.
+    pub fn gram(&self) -> &DMatrix<f64> {
+        &self.p
+    }
+
+    /// Per chain, the impulse still pending in the stored pair at a step's
+    /// start (the previous step's closing half kick, (tau/2) f with the
+    /// forces in the state; none after a drift-kick-drift step), into
+    /// `out`.
+    pub fn pending_impulse(&self, model: &Model, s: &State, out: &mut [f64]) {
+        let half = match self.dkd_kicks {
+            Some(_) => 0.0,
+            None => 0.5 * self.fractions[self.fractions.len() - 1] * self.timed.1,
+        };
+        for (o, ch) in out.iter_mut().zip(&model.chains) {
+            *o = half * s.f[ch.last()];
+        }
+    }
+
+    /// The contact velocities at the end of a step of exact kicks, after
+    /// the closing kick passed `impulse` (per chain) to the boundary.
+    pub fn close_velocity(&self, s: &mut State, impulse: &[f64]) {
+        let nc = impulse.len();
+        for j in 0..nc {
+            let mut wd = self.acc_s[j];
+            for (i, &ji) in impulse.iter().enumerate() {
+                wd += self.p[(j, i)] * ji;
+            }
+            s.wdot_c[j] = wd;
+        }
+    }
+
+    /// The end of a step of exact kicks, once the boundary forces at its
+    /// end are in the state: the boundary's energy and dissipated power
+    /// with the closing kick's `impulse` on the modes, and the stored pair
+    /// made to hold as pending what `convert_pending` takes it to, (tau/2)
+    /// f with those forces, the rest of the impulse passed to it (one pass
+    /// over the modal velocities; a kick-drift-kick step only).
+    pub fn close_exact(&mut self, model: &Model, s: &mut State, impulse: &[f64]) {
+        let nc = impulse.len();
+        let mut e = self.e_partial;
+        for j in 0..nc {
+            e += impulse[j] * self.acc_s[j];
+            for i in 0..nc {
+                e += 0.5 * impulse[j] * impulse[i] * self.p[(j, i)];
+            }
+        }
+        s.e_boundary = e;
+        if self.damped() {
+            self.p_boundary = self.power_with(impulse);
+        }
+        let half = 0.5 * self.stages[self.stages.len() - 1].pending;
+        let mut any = false;
+        for (j, ch) in model.chains.iter().enumerate() {
+            self.rest[j] = impulse[j] - half * s.f[ch.last()];
+            any |= self.rest[j] != 0.0;
+        }
+        if !any {
+            return;
+        }
+        for k in 0..self.v.len() {
+            let mut x = 0.0;
+            for (j, &c) in self.rest.iter().enumerate() {
+                x += c * self.phi[j][k];
+            }
+            self.v[k] += x / self.scale_v[k];
+        }
+    }
+
+    /// The damped modes' power sum gamma M v^2 with `impulse` (per chain)
+    /// on the stored velocities, v = v~ + phi J / M.
+    fn power_with(&self, impulse: &[f64]) -> f64 {
+        if self.phi.len() == 1 {
+            let j = impulse[0];
+            return self.acc_d + 2.0 * j * self.acc_g + j * j * self.p_const;
+        }
+        let mut p = 0.0;
+        for k in 0..self.gm.len() {
+            if self.half_m[k] == 0.0 {
+                continue;
+            }
+            let mut x = 0.0;
+            for (j, &jj) in impulse.iter().enumerate() {
+                x += jj * self.phi[j][k];
+            }
+            let v = self.v[k] / self.scale_v[k] + 0.5 * x / self.half_m[k];
+            p += self.gm[k] * v * v;
+        }
+        p
     }
 
     /// Hunt-Crossley boundary contacts: F = F_el (1 + 3/2 alpha d') with
@@ -740,14 +860,15 @@ impl Splitting {
         }
     }
 
-    /// One stage's pass over the stored pair with the forces in `f_old`:
-    /// the pass's energy sum (its other sums are left in `acc_*`).
-    fn pass(&mut self, stage: usize) -> f64 {
+    /// One stage's pass over the stored pair with the forces in `f_old`,
+    /// kicked for `kick` (the stage's fused kick, or 1 when `f_old` holds
+    /// impulses): the pass's energy sum (its other sums are left in `acc_*`).
+    fn pass(&mut self, stage: usize, kick: f64) -> f64 {
         match (self.phi.len() == 1, self.damped()) {
-            (true, false) => self.pass_single(stage),
-            (true, true) => self.pass_single_damped(stage),
-            (false, false) => self.pass_multi::<false>(stage),
-            (false, true) => self.pass_multi::<true>(stage),
+            (true, false) => self.pass_single(stage, kick),
+            (true, true) => self.pass_single_damped(stage, kick),
+            (false, false) => self.pass_multi::<false>(stage, kick),
+            (false, true) => self.pass_multi::<true>(stage, kick),
         }
     }
 
@@ -769,7 +890,7 @@ impl Splitting {
             me.v.fill(v);
             me.f_old.copy_from_slice(f);
             for stage in 0..me.stages.len() {
-                me.pass(stage);
+                me.pass(stage, me.stages[stage].kick);
             }
             (me.q[..n].to_vec(), me.v[..n].to_vec())
         };
@@ -833,8 +954,8 @@ impl Splitting {
         0.5 * (acc[2].reduce_add() + acc[3].reduce_add())
     }
 
-    fn pass_single_damped(&mut self, stage: usize) -> f64 {
-        let kf = f64x4::splat(self.stages[stage].kick * self.f_old[0]);
+    fn pass_single_damped(&mut self, stage: usize, kick: f64) -> f64 {
+        let kf = f64x4::splat(kick * self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].dblocks[..nb];
@@ -846,8 +967,8 @@ impl Splitting {
         self.keep_sums(&acc)
     }
 
-    fn pass_single(&mut self, stage: usize) -> f64 {
-        let kf = f64x4::splat(self.stages[stage].kick * self.f_old[0]);
+    fn pass_single(&mut self, stage: usize, kick: f64) -> f64 {
+        let kf = f64x4::splat(kick * self.f_old[0]);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].blocks[..nb];
@@ -860,9 +981,9 @@ impl Splitting {
     /// The same pass for several chains, four modes at a time: the blocks
     /// hold phi = 1, so the pass forms q, v once per mode and each chain
     /// adds its phi times them.
-    fn pass_multi<const DAMPED: bool>(&mut self, stage: usize) -> f64 {
+    fn pass_multi<const DAMPED: bool>(&mut self, stage: usize, kick: f64) -> f64 {
         let nc = self.phi.len();
-        let kick = f64x4::splat(self.stages[stage].kick);
+        let kick = f64x4::splat(kick);
         let (q, v) = modal_lanes(&mut self.q, &mut self.v, &self.f_old, &mut self.f_splat);
         let nb = q.len();
         let blocks = &self.stages[stage].blocks[..nb];

@@ -402,7 +402,7 @@ fn bead_on_a_bed(method: &str, boundary_restitution: &str) -> String {
 /// `restitution_follows_the_hunt_crossley_relation` measures between two
 /// beads), and with boundary_restitution = 1 at its full speed.
 fn a_flexible_boundary_contact_takes_the_restitution_law() {
-    for method in ["iterative", "splitting"] {
+    for method in ["iterative", "splitting", "graded6"] {
         for (extra, want) in [
             ("", 0.9),
             ("boundary_restitution = 0.6", 0.6),
@@ -436,27 +436,27 @@ fn a_flexible_boundary_contact_takes_the_restitution_law() {
         last = d;
         let by_response = run(&toml("iterative", &response, extra));
         let splitting = run(&toml("splitting", MEMBRANE_16, extra));
+        let graded = run(&toml("graded4", MEMBRANE_16, extra));
         for key in [
             "transmitted_fraction",
             "reflected_fraction",
             "e_dissipated_end",
         ] {
             let (a, b, c) = (modal.stat(key), by_response.stat(key), splitting.stat(key));
-            println!("{extra:?} {key}: modes {a:.9}, response {b:.9}, splitting {c:.9}");
+            let g = graded.stat(key);
+            println!(
+                "{extra:?} {key}: modes {a:.9}, response {b:.9}, splitting {c:.9}, graded4 {g:.9}"
+            );
             // the same discretisation (the kernel summed from the same modes)
             assert!((a - b).abs() < 1e-12, "{extra} {key}: {a} vs {b}");
             // second-order schemes at one step: their O(dt^2) differences
             assert!((a - c).abs() < 1e-5, "{extra} {key}: {a} vs {c}");
+            // graded4's fractions are those of graded4 at dt 0.005 and of
+            // graded6 to 1e-10, and iterative's converge to them at
+            // O(dt^2) (1.4e-5 off at dt 0.01, 3.6e-6 at 0.005, elastic
+            // boundary contact or not); the dissipated energy is a
+            // trapezoid sum in both (up to 3.8e-5 apart)
+            assert!((a - g).abs() < 5e-5, "{extra} {key}: {a} vs {g}");
         }
     }
-    // graded kicks do not take it
-    let graded = toml("graded4", MEMBRANE_16, "");
-    let err = granrs::Scene::from_toml_str(&graded)
-        .and_then(|s| granrs::compile(&s).map(|_| ()))
-        .expect_err("graded4 with a dissipating membrane contact");
-    assert_eq!(err.key, "solver.method", "{err}");
-    assert!(
-        run(&toml("graded4", MEMBRANE_16, "boundary_restitution = 1.0")).stat("e_dissipated_end")
-            > 0.0
-    );
 }

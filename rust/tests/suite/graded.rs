@@ -322,3 +322,143 @@ every = 100
     println!("graded6 {graded:.13} against extrapolated iterative {extrapolated:.13}");
     assert!(graded.is_finite() && (graded - extrapolated).abs() < 1e-9);
 }
+
+/// A small membrane (4 x 4 modes) for the dissipating boundary contact;
+/// `extra` boundary keys.
+fn small_membrane(extra: &str) -> String {
+    format!(
+        "[boundary]\nkind = \"membrane\"\nsize = [40.0, 40.0]\ndensity = 0.1\ntension = 0.1\nmodes = [4, 4]\npatch_radius = 2.0\n{extra}"
+    )
+}
+
+/// One granule struck at 1 onto the membrane, its contact the only one
+/// (restitution 0.8 at speed 1): every error is the boundary law's.
+const BEAD: &str = r#"[[chains]]
+kind = "homogeneous"
+granules = 1
+velocity = 1.0
+restitution = 0.8
+restitution_speed = 1.0"#;
+
+/// Two chains on one membrane, coupled through its modes: a dimer of 2
+/// (restitution 0.8 at both contacts) and a bead whose boundary contact
+/// alone dissipates (0.6).
+const TWO_ON_ONE: &str = r#"[[chains]]
+kind = "dimer"
+granules = 2
+mass_ratio = 0.5
+velocity = 1.0
+restitution = 0.8
+restitution_speed = 1.0
+at = [15.0, 20.0]
+[[chains]]
+kind = "homogeneous"
+granules = 1
+velocity = 0.7
+boundary_restitution = 0.6
+restitution_speed = 1.0
+at = [24.0, 22.0]"#;
+
+/// To t = 12 (the contacts open again by t ~ 8): every granule's final
+/// (u, v) and each chain's boundary displacement and velocity at its
+/// contact, and the run's energy balance error.
+fn boundary_law_final(boundary: &str, chains: &str, method: &str, dt: f64) -> (Vec<f64>, f64) {
+    let toml = format!(
+        "t_end = 12.0\n{boundary}\n{chains}\n[solver]\nmethod = \"{method}\"\ndt = {dt}\n[output]\nevery = 1000000000\ngranules = true\ninterface = true\n"
+    );
+    let out = run(&toml);
+    let (n, nc) = if chains.contains("at = ") {
+        (3, 2)
+    } else {
+        (1, 1)
+    };
+    let mut x = Vec::new();
+    for (table, c, k) in [
+        ("granules", "u", n),
+        ("granules", "v", n),
+        ("interface", "w_contact", nc),
+        ("interface", "w_velocity", nc),
+    ] {
+        let v = col(&out, table, c);
+        x.extend_from_slice(&v[v.len() - k..]);
+    }
+    assert!(out.stat("e_dissipated_end") > 0.05 * out.stat("e_in"));
+    (x, out.stat("energy_error"))
+}
+
+/// A chain's dissipating contact with a flexible boundary on the graded
+/// mesh: the exact kick carries the boundary's contact velocity as one
+/// more velocity per chain (W' = P F, P = sum phi_i phi_j / M), and the
+/// modes take the impulse it passes (`Damping::kick`), so the orders hold,
+/// measured by self-convergence of the final state against the same
+/// method at dt = 0.005 (graded4 3.79, 3.95 and 3.97, 4.06; graded6 5.90,
+/// 5.92 and 6.05, 6.00, bead and two chains), where a kick that left the
+/// boundary out ran at order 1. The references agree with iterative at dt
+/// 1e-3 and 5e-4, Richardson-extrapolated (1.2e-10 and 4.3e-10). The
+/// energy balance is the trapezoid sum's, second order (1.9e-3 at dt 0.16
+/// to 1.2e-4 at 0.04, the bead). The scenes run on a plate and a string
+/// too.
+#[test]
+fn a_dissipating_boundary_contact_keeps_the_graded_orders() {
+    let damped = small_membrane("damping_ratio = 0.05");
+    let membrane = small_membrane("");
+    for (what, boundary, chains) in [
+        ("bead", membrane.as_str(), BEAD),
+        ("two chains, damped membrane", damped.as_str(), TWO_ON_ONE),
+    ] {
+        for (method, min) in [("graded4", 3.6), ("graded6", 5.5)] {
+            let (reference, _) = boundary_law_final(boundary, chains, method, 0.005);
+            let mut e = Vec::new();
+            let mut balance = Vec::new();
+            for dt in [0.16, 0.08, 0.04] {
+                let (x, b) = boundary_law_final(boundary, chains, method, dt);
+                e.push(
+                    x.iter()
+                        .zip(&reference)
+                        .fold(0.0f64, |a, (p, q)| a.max((p - q).abs())),
+                );
+                balance.push(b);
+            }
+            eprintln!(
+                "{method} {what}: energy balance errors {:?}",
+                balance
+                    .iter()
+                    .map(|b| format!("{b:.2e}"))
+                    .collect::<Vec<_>>()
+            );
+            assert!(balance.iter().all(|&b| b < 3e-3), "{balance:?}");
+            assert!(balance[2] < balance[0] / 10.0, "{balance:?}");
+            assert_order(&format!("{method} {what} final state"), &e, min);
+            if method == "graded6" {
+                let (a, b) = (
+                    boundary_law_final(boundary, chains, "iterative", 1e-3).0,
+                    boundary_law_final(boundary, chains, "iterative", 5e-4).0,
+                );
+                let off = reference
+                    .iter()
+                    .zip(a.iter().zip(&b))
+                    .fold(0.0f64, |m, (r, (a, b))| {
+                        m.max((r - (b + (b - a) / 3.0)).abs())
+                    });
+                eprintln!("graded6 {what} against extrapolated iterative: {off:.2e}");
+                assert!(off < 1e-8, "{off}");
+            }
+        }
+    }
+    let plate = "[boundary]\nkind = \"plate\"\nsize = [40.0, 40.0]\ndensity = 0.05\nbending_stiffness = 1.0\nmodes = [4, 4]\nload = \"disk\"\npatch_radius = 0.5";
+    let string = "[boundary]\nkind = \"string\"\nsize = [40.0]\ndensity = 0.2\ntension = 1.0\nmodes = [16]\nload = \"point\"";
+    let one_d = TWO_ON_ONE
+        .replace("at = [15.0, 20.0]", "at = [15.0]")
+        .replace("at = [24.0, 22.0]", "at = [24.0]");
+    for (boundary, two) in [(plate, TWO_ON_ONE), (string, one_d.as_str())] {
+        for chains in [BEAD, two] {
+            for method in ["graded4", "graded6"] {
+                let toml = format!(
+                    "t_end = 12.0\n{boundary}\n{chains}\n[solver]\nmethod = \"{method}\"\ndt = 0.04\n"
+                );
+                let out = run(&toml);
+                assert!(out.stat("e_dissipated_end") > 0.0, "{method} {boundary}");
+            }
+        }
+    }
+}

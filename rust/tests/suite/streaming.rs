@@ -95,6 +95,15 @@ fn scenes() -> Vec<String> {
                 ("solver", "method", "\"splitting\""),
             ],
         ),
+        // a dissipating membrane contact on graded4: the closing kick's
+        // impulse is folded into the stored pair at each step's end
+        edit(
+            &small,
+            &[
+                ("chains", "restitution", "0.9\nrestitution_speed = 1.0"),
+                ("solver", "method", "\"graded4\""),
+            ],
+        ),
         // the balanced preset's extrapolated response run: its three runs
         // (states, force histories, clocks) go into the checkpoint
         small
