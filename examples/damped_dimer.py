@@ -35,7 +35,6 @@ import argparse
 import json
 import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -194,8 +193,6 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    # the elastic membrane contact is the scene's choice here, not news
-    warnings.filterwarnings("ignore", message=".*boundary contact of a flexible boundary stays elastic.*")
 
     grid = np.array(DETAILED) if args.quick else np.round(np.linspace(1.0, 0.8, 9), 4)
     sweeps = []
