@@ -176,9 +176,14 @@ def dominant_frequency(t: np.ndarray, x: np.ndarray) -> float | None:
     if x.size < MIN_FREQUENCY_SAMPLES or not h > 0.0:
         return None
     # remove the straight-line trend (e.g. a granule drifting with the
-    # boundary), not only the mean, so that the peak is an oscillation
-    n = np.arange(x.size, dtype=float)
-    x = (x - np.polyval(np.polyfit(n, x, 1), n)) * np.hanning(x.size)
+    # boundary), not only the mean, so that the peak is an oscillation. The
+    # least-squares line in closed form, as the core computes it: np.polyfit
+    # goes through LAPACK, after which OpenBLAS's threads spin for a while
+    # and took one of two cores from the runs that followed (10% of a
+    # process's samples in `perf`).
+    n = np.arange(x.size, dtype=float) - 0.5 * (x.size - 1)
+    x = x - x.mean()
+    x = (x - (np.sum(n * x) / np.sum(n * n)) * n) * np.hanning(x.size)
     spectrum = np.abs(np.fft.rfft(x))
     if spectrum.size < 3 or not spectrum[1:].max() > 0.0:
         return None
