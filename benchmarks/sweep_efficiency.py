@@ -82,7 +82,14 @@ With mimalloc as the extension's allocator the same run gave 1 worker
 1.22x, folder 1.22x, CLI 1.30x - but the extension then segfaulted now
 and then in pytest (2 runs of about 6, in a `_core` call at collection,
 pyarrow loaded: mimalloc's known clash with pyarrow's own copy), so it is
-not used. ``cargo run --release --example sweep_overhead`` splits a
+not used. Run again (2026-12-22, later, ``--scale --wait-idle 20``, load
+1.5 at the start): 1 worker 1.30x (0.24 ms a point), 2 workers 1.97x
+faster, folder 1.27x, 7 files; ``granrs sweep --out`` 1.36x, 35 files, peak
+RSS 412 MB; killed and run again: 0 lost, 0 twice; LocalCluster 1.70x. The
+1-worker sweep is the process's first: in one process the first 4000-point
+sweep ran at 1.26-1.30x and the next ones over the same grid at
+1.20-1.22x (a 2-point sweep before the first took off about a third of the
+difference). ``cargo run --release --example sweep_overhead`` splits a
 point's work around its steps in the core (edit 1.1 us, parse 4.5,
 compile 1.6, the run's setup and tables 8-10, summary 8).
 """
