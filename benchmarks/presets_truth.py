@@ -6,7 +6,10 @@
 
 Each run is one ``granrs.simulate()`` call in a fresh process (the response
 kernel cache starts empty, so its time is in the figure), timed around the
-call. Errors are |transmitted fraction - its untruncated limit|:
+call; each is run ``--repeat`` times (default 3), the runs of a scene taking
+turns, and the best time is given (a single sample on this shared machine
+put the same build's `balanced` at 1.25x to 1.84x the paper-way run).
+Errors are |transmitted fraction - its untruncated limit|:
 
   reference  the built-in reference scene (dimer, 200 x 200 membrane, t_end
              150); limit 0.37741115132 +- 3e-12: Richardson on the response
@@ -148,6 +151,9 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="the reference scene only")
     ap.add_argument("--scene", choices=sorted(LIMITS), help="this scene only")
     ap.add_argument("--presets", action="store_true", help="the presets only (no per-method runs)")
+    ap.add_argument(
+        "--repeat", type=int, default=3, help="fresh-process runs of each; the best time is given (default 3)"
+    )
     ap.add_argument("--out", default="results/presets_truth")
     args = ap.parse_args()
     scenes = ["reference"] if args.quick else ["reference", "plate", "string"]
@@ -157,8 +163,17 @@ def main() -> None:
     paper_seconds = None
     for name in scenes:
         limit = LIMITS[name] if name != "string" else string_limit()
-        for label, scene in runs(name, args.presets):
-            r = run_one(scene)
+        todo = runs(name, args.presets)
+        best: list[dict | None] = [None] * len(todo)
+        for _ in range(max(1, args.repeat)):
+            for i, (_, scene) in enumerate(todo):
+                if best[i] is not None and "failed" in best[i]:
+                    continue
+                r = run_one(scene)
+                if best[i] is None or "failed" in r or r["call_seconds"] < best[i]["call_seconds"]:
+                    best[i] = r
+        for (label, _), r in zip(todo, best):
+            assert r is not None
             if "failed" in r:
                 print(f"| {name} | {label} | refused or failed: {r['failed']} |", flush=True)
                 rows.append({"scene": name, "run": label, "failed": r["failed"]})
