@@ -78,6 +78,31 @@ fn rate(s: &State, g: usize, site: Site) -> f64 {
     }
 }
 
+/// The contact velocities' term of the exact kick from the boundary forces
+/// `f` (per chain) over `scale`: gram f scale into `out` and onto W
+/// (`s.wdot_c`), f scale onto each contact's impulse; its largest size.
+fn boundary_term(
+    gram: &DMatrix<f64>,
+    f: &[f64],
+    scale: f64,
+    out: &mut [f64],
+    s: &mut State,
+    impulse: &mut [f64],
+) -> f64 {
+    let mut largest = 0.0f64;
+    for j in 0..f.len() {
+        let mut w = 0.0;
+        for (i, &fi) in f.iter().enumerate() {
+            w += gram[(j, i)] * fi;
+        }
+        out[j] = scale * w;
+        s.wdot_c[j] += out[j];
+        impulse[j] += scale * f[j];
+        largest = largest.max(out[j].abs());
+    }
+    largest
+}
+
 impl Damping {
     pub fn new(model: &Model) -> Option<Damping> {
         let alpha = model.damping.as_ref()?;
@@ -208,10 +233,7 @@ impl Damping {
         };
         let piece = kappa / pieces as f64;
         for _ in 0..pieces {
-            match gram {
-                None => self.flow(model, s, piece, ext),
-                Some(p) => self.flow_boundary(model, s, piece, ext, p),
-            }
+            self.flow(model, s, piece, ext, gram);
         }
     }
 
@@ -222,78 +244,27 @@ impl Damping {
     }
 
     /// One piece of `kick`: the series from the accelerations at the
-    /// current velocities.
-    fn flow(&mut self, model: &Model, s: &mut State, kappa: f64, ext: &[f64]) {
-        let mut vmax = 0.0f64;
-        for (c, ch) in model.chains.iter().enumerate() {
-            let mut left = ext.get(c).copied().unwrap_or(0.0);
-            for g in ch.range() {
-                let f = self.force[g]
-                    + self.gamma[g]
-                        * if g == ch.last() {
-                            s.v[g]
-                        } else {
-                            s.v[g] - s.v[g + 1]
-                        };
-                self.term[g] = kappa * (left - f) * model.inv_mass[g];
-                left = f;
-            }
-            for g in ch.range() {
-                s.v[g] += self.term[g];
-                vmax = vmax.max(s.v[g].abs());
-            }
-        }
-        if self.contacts.is_empty() {
-            return;
-        }
-        for k in 1..SERIES_MAX {
-            // the next term, kappa / (k + 1) A term, into `image` (it reads
-            // the right neighbour's old term), then the two swap
-            let scale = kappa / (k + 1) as f64;
-            let mut tmax = 0.0f64;
-            for ch in &model.chains {
-                let mut left = 0.0;
-                for g in ch.range() {
-                    let rate = if g == ch.last() {
-                        self.term[g]
-                    } else {
-                        self.term[g] - self.term[g + 1]
-                    };
-                    let p = self.gamma[g] * rate;
-                    let next = scale * (left - p) * model.inv_mass[g];
-                    self.image[g] = next;
-                    s.v[g] += next;
-                    tmax = tmax.max(next.abs());
-                    left = p;
-                }
-            }
-            std::mem::swap(&mut self.term, &mut self.image);
-            if tmax <= SERIES_TOL * vmax || tmax == 0.0 {
-                break;
-            }
-        }
-    }
-
-    /// `flow` with the boundary's contact velocities as one more velocity
-    /// per chain (`kick`): the last granule's contact closes at v - W, and
-    /// W moves by `gram` times the boundary forces. The impulse of each
-    /// boundary force is summed term by term: the integral of the series,
-    /// kappa / (k + 2) times the viscous force of its k-th term.
-    fn flow_boundary(
+    /// current velocities. With `gram` the boundary's contact velocities
+    /// are one more velocity per chain (`kick`): the last granule's
+    /// contact closes at v - W, and W moves by `gram` times the boundary
+    /// forces; the impulse of each boundary force is summed term by term,
+    /// the integral of the series (kappa / (k + 2) times the viscous force
+    /// of its k-th term). Without it W stays out (0 in the closing speed).
+    fn flow(
         &mut self,
         model: &Model,
         s: &mut State,
         kappa: f64,
         ext: &[f64],
-        gram: &DMatrix<f64>,
+        gram: Option<&DMatrix<f64>>,
     ) {
-        let nc = model.chains.len();
         let mut vmax = 0.0f64;
         for (c, ch) in model.chains.iter().enumerate() {
+            let w = if gram.is_some() { s.wdot_c[c] } else { 0.0 };
             let mut left = ext.get(c).copied().unwrap_or(0.0);
             for g in ch.range() {
                 let rate = if g == ch.last() {
-                    s.v[g] - s.wdot_c[c]
+                    s.v[g] - w
                 } else {
                     s.v[g] - s.v[g + 1]
                 };
@@ -307,26 +278,33 @@ impl Damping {
                 vmax = vmax.max(s.v[g].abs());
             }
         }
-        for j in 0..nc {
-            let mut w = 0.0;
-            for i in 0..nc {
-                w += gram[(j, i)] * self.boundary_force[i];
+        if let Some(p) = gram {
+            boundary_term(
+                p,
+                &self.boundary_force,
+                kappa,
+                &mut self.w_term,
+                s,
+                &mut self.impulse,
+            );
+            for w in &s.wdot_c[..model.chains.len()] {
+                vmax = vmax.max(w.abs());
             }
-            self.w_term[j] = kappa * w;
-            self.impulse[j] += kappa * self.boundary_force[j];
         }
-        for j in 0..nc {
-            s.wdot_c[j] += self.w_term[j];
-            vmax = vmax.max(s.wdot_c[j].abs());
+        if self.contacts.is_empty() {
+            return;
         }
         for k in 1..SERIES_MAX {
+            // the next term, kappa / (k + 1) A term, into `image` (it reads
+            // the right neighbour's old term), then the two swap
             let scale = kappa / (k + 1) as f64;
             let mut tmax = 0.0f64;
             for (c, ch) in model.chains.iter().enumerate() {
+                let w = if gram.is_some() { self.w_term[c] } else { 0.0 };
                 let mut left = 0.0;
                 for g in ch.range() {
                     let rate = if g == ch.last() {
-                        self.term[g] - self.w_term[c]
+                        self.term[g] - w
                     } else {
                         self.term[g] - self.term[g + 1]
                     };
@@ -339,19 +317,19 @@ impl Damping {
                 }
                 self.boundary_p[c] = left;
             }
-            for j in 0..nc {
-                let mut w = 0.0;
-                for i in 0..nc {
-                    w += gram[(j, i)] * self.boundary_p[i];
-                }
-                let next = scale * w;
-                self.w_image[j] = next;
-                s.wdot_c[j] += next;
-                tmax = tmax.max(next.abs());
-                self.impulse[j] += scale * self.boundary_p[j];
+            if let Some(p) = gram {
+                let wmax = boundary_term(
+                    p,
+                    &self.boundary_p,
+                    scale,
+                    &mut self.w_image,
+                    s,
+                    &mut self.impulse,
+                );
+                tmax = tmax.max(wmax);
+                std::mem::swap(&mut self.w_term, &mut self.w_image);
             }
             std::mem::swap(&mut self.term, &mut self.image);
-            std::mem::swap(&mut self.w_term, &mut self.w_image);
             if tmax <= SERIES_TOL * vmax || tmax == 0.0 {
                 break;
             }

@@ -286,7 +286,10 @@ impl Scheme {
                     Kind::Splitting(sp) => sp.tau(pass),
                     _ => fraction * h,
                 };
-                self.impulse.fill(0.0);
+                if self.boundary_kicks {
+                    // a pass without a kick passes nothing to the modes
+                    self.impulse.fill(0.0);
+                }
                 if let Some(kappa) = kick {
                     self.drive_at(model, t_kick);
                     if let (true, Some(d)) = (self.exact_kicks, &mut self.damping) {

@@ -735,7 +735,7 @@ impl Splitting {
         }
         s.e_boundary = e;
         if damped {
-            self.p_boundary = self.dissipated_power(tau);
+            self.p_boundary = self.power_with(0.5 * tau, &self.f_old);
         }
     }
 
@@ -789,7 +789,7 @@ impl Splitting {
         }
         s.e_boundary = e;
         if self.damped() {
-            self.p_boundary = self.power_with(impulse);
+            self.p_boundary = self.power_with(1.0, impulse);
         }
         let half = 0.5 * self.stages[self.stages.len() - 1].pending;
         let mut any = false;
@@ -809,23 +809,27 @@ impl Splitting {
         }
     }
 
-    /// The damped modes' power sum gamma M v^2 with `impulse` (per chain)
-    /// on the stored velocities, v = v~ + phi J / M.
-    fn power_with(&self, impulse: &[f64]) -> f64 {
+    /// The damped modes' power sum gamma M v^2 with the impulses `scale`
+    /// `forces` (per chain) on the stored velocities, v = v~ + phi J / M:
+    /// a stage's closing half kick (`scale` tau/2, the forces in `f_old`)
+    /// or an exact kick's impulses (`scale` 1). In closed form from the
+    /// pass's sums for one chain, by a second pass for several.
+    fn power_with(&self, scale: f64, forces: &[f64]) -> f64 {
         if self.phi.len() == 1 {
-            let j = impulse[0];
+            let j = scale * forces[0];
             return self.acc_d + 2.0 * j * self.acc_g + j * j * self.p_const;
         }
+        let half = 0.5 * scale;
         let mut p = 0.0;
         for k in 0..self.gm.len() {
             if self.half_m[k] == 0.0 {
                 continue;
             }
             let mut x = 0.0;
-            for (j, &jj) in impulse.iter().enumerate() {
-                x += jj * self.phi[j][k];
+            for (j, &f) in forces.iter().enumerate() {
+                x += f * self.phi[j][k];
             }
-            let v = self.v[k] / self.scale_v[k] + 0.5 * x / self.half_m[k];
+            let v = self.v[k] / self.scale_v[k] + half * x / self.half_m[k];
             p += self.gm[k] * v * v;
         }
         p
@@ -920,30 +924,6 @@ impl Splitting {
             .iter()
             .map(|p| p.iter().zip(&q).map(|(p, q)| p * q).sum())
             .collect()
-    }
-
-    /// sum gamma M v^2 at the stage's end, v = v~ + (tau/2M) f: in closed
-    /// form from the pass's sums for one chain, by a second pass for
-    /// several.
-    fn dissipated_power(&self, tau: f64) -> f64 {
-        let nc = self.phi.len();
-        if nc == 1 {
-            let f = 0.5 * tau * self.f_old[0];
-            return self.acc_d + 2.0 * f * self.acc_g + f * f * self.p_const;
-        }
-        let mut p = 0.0;
-        for k in 0..self.gm.len() {
-            if self.half_m[k] == 0.0 {
-                continue;
-            }
-            let mut f = 0.0;
-            for j in 0..nc {
-                f += self.f_old[j] * self.phi[j][k];
-            }
-            let v = self.v[k] / self.scale_v[k] + 0.25 * tau * f / self.half_m[k];
-            p += self.gm[k] * v * v;
-        }
-        p
     }
 
     /// The pass's sums of one chain into the per-chain accumulators; returns
